@@ -56,8 +56,11 @@ def test_the_running_package_uses_its_keyed_cache():
 
 
 def test_a_run_loads_no_scipy_linalg_and_numbas_linear_algebra_still_works():
-    """numba's start-up BLAS probe is skipped (`skip_blas_probe`): a run of the compiled car
-    imports no scipy.linalg, and afterwards np.dot compiles and scipy.linalg imports as usual."""
+    """numba's start-up BLAS probe is skipped (`skip_blas_probe`) and its compiler registries are
+    not loaded to read cached kernels back (`light_cache_loads`): a run of the compiled car
+    imports neither scipy.linalg nor numba's lowering registries, and afterwards a new kernel with
+    np.dot and a dict compiles and gives the right
+    numbers, and scipy.linalg imports as usual."""
     import subprocess
     import sys
 
@@ -66,9 +69,14 @@ def test_a_run_loads_no_scipy_linalg_and_numbas_linear_algebra_still_works():
             "r = vsvd_mj.run(sc, variants=['uncontrolled'])\n"
             "assert r['uncontrolled'].complete\n"
             "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg was imported'\n"
+            "loaded = [m for m in ('numba.np.arraymath', 'numba.np.linalg', 'numba.typed.typeddict',\n"
+            "                      'numba.cpython.listobj') if m in sys.modules]\n"
+            "assert not loaded, f'registries loaded to read cached kernels: {loaded}'\n"
             "from numba import njit\n"
             "f = njit(lambda a, b: np.dot(a, b))\n"
             "assert f(np.eye(2), np.array([3.0, 4.0])).tolist() == [3.0, 4.0]\n"
+            "g = njit(lambda n: len({str(i): i for i in range(n)}))\n"
+            "assert g(50) == 50\n"
             "import scipy.linalg\n"
             "assert abs(scipy.linalg.expm(np.zeros((2, 2)))[0, 0] - 1.0) < 1e-15\n")
     root = Path(_jit_cache.PACKAGE).parent

@@ -14,7 +14,9 @@ touches the folder; folders of other keys beside it that no process has used for
 are removed (not at once: a process started before an edit may still be running on its own). It
 is exported as `NUMBA_CACHE_DIR`, so worker processes (sweeps) share it.
 
-It also spares a fresh process numba's start-up probe of SciPy's BLAS (`skip_blas_probe`).
+It also spares a fresh process two costs of numba's start-up that a run with warm caches never
+uses: the probe of SciPy's BLAS (`skip_blas_probe`) and the loading of numba's compiler registries
+before the first cached kernel is read back (`light_cache_loads`).
 """
 
 from __future__ import annotations
@@ -117,9 +119,57 @@ def skip_blas_probe() -> None:
         sys.meta_path.insert(0, _SkipBlasProbe())
 
 
+OURS = ("vsvd_mj.", "controllers.")
+"""Modules whose cached kernels `light_cache_loads` reads back without numba's registry refresh."""
+
+
+def _is_ours(cache) -> bool:
+    module = getattr(getattr(cache, "_py_func", None), "__module__", None) or ""
+    return module.startswith(OURS)
+
+
+def light_cache_loads() -> None:
+    """Read this testbed's cached kernels back without first loading numba's compiler registries.
+
+    numba's `Cache.load_overload` starts with `target_context.refresh()`, which imports and
+    installs every typing and lowering registry of the compiler (numba.cpython.*, numba.np.*,
+    numba.typed.*, numba.experimental.*: ~0.1 s of CPU, a tenth of a fresh `vsvd-mj run`). A
+    kernel read back from the cache is object code that is only linked, never lowered again, so
+    none of that is used. What the link does need is kept: the NRT runtime's symbols
+    (`rtsys.initialize`); numba's C helpers and math symbols are installed when its target context
+    is made. A compilation (a cache miss, a user's own `njit`) refreshes the contexts itself
+    (`numba.core.compiler.CompilerBase`), so it is unaffected; so are cached kernels of other
+    packages: only `OURS` take the short path (a numba module that a kernel's environment names,
+    such as `numba.np.arrayobj`, is still imported when its environment is read back). Does
+    nothing if numba's cache class lacks the methods this relies on.
+    """
+    from numba.core import caching
+
+    cls = caching.Cache
+    if getattr(cls.load_overload, "_vsvd_light", False):
+        return
+    if not all(hasattr(cls, a) for a in ("_load_overload", "_guard_against_spurious_io_errors")):
+        return
+    from numba.core.runtime import nrt
+
+    full = cls.load_overload
+
+    def load_overload(self, sig, target_context):
+        if not _is_ours(self):
+            return full(self, sig, target_context)
+        nrt.rtsys.initialize(target_context)  # the NRT symbols the object code links against
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    load_overload._vsvd_light = True
+    load_overload.__doc__ = full.__doc__
+    cls.load_overload = load_overload
+
+
 def configure() -> None:
     """Point numba's cache at `cache_dir()` unless the user chose one (NUMBA_CACHE_DIR); skip
-    numba's start-up BLAS probe (`skip_blas_probe`)."""
+    numba's start-up BLAS probe (`skip_blas_probe`) and its registry refresh before the first
+    cached kernel is loaded (`light_cache_loads`)."""
     skip_blas_probe()
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
@@ -130,3 +180,9 @@ def configure() -> None:
     numba = sys.modules.get("numba")
     if numba is not None:  # imported before us: its config has already read the environment
         numba.config.CACHE_DIR = str(d)
+
+
+def configure_numba() -> None:
+    """What needs numba imported: `light_cache_loads`. Called by `vsvd_mj/__init__.py` after
+    `configure()` (the package imports numba anyway, for its kernels)."""
+    light_cache_loads()
