@@ -58,15 +58,16 @@ def test_the_running_package_uses_its_keyed_cache():
 def test_a_run_loads_no_scipy_linalg_and_numbas_linear_algebra_still_works():
     """numba's start-up BLAS probe is skipped (`skip_blas_probe`) and its compiler registries are
     not loaded to read cached kernels back (`light_cache_loads`): a run of the compiled car
-    imports neither scipy.linalg nor numba's lowering registries, and afterwards a new kernel with
-    np.dot and a dict compiles and gives the right
-    numbers, and scipy.linalg imports as usual."""
+    imports neither scipy.linalg nor numba's lowering registries (once its kernels are cached: a
+    compilation loads them), and afterwards a new kernel with np.dot and a dict compiles and gives
+    the right numbers, and scipy.linalg imports as usual."""
     import subprocess
     import sys
 
-    code = ("import sys, numpy as np, vsvd_mj\n"
-            "sc = vsvd_mj.load_scenario('scenarios/paper_step_steer.toml')\n"
-            "r = vsvd_mj.run(sc, variants=['uncontrolled'])\n"
+    run = ("import sys, numpy as np, vsvd_mj\n"
+           "sc = vsvd_mj.load_scenario('scenarios/paper_step_steer.toml')\n"
+           "r = vsvd_mj.run(sc, variants=['uncontrolled'])\n")
+    code = (run +
             "assert r['uncontrolled'].complete\n"
             "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg was imported'\n"
             "loaded = [m for m in ('numba.np.arraymath', 'numba.np.linalg', 'numba.typed.typeddict',\n"
@@ -80,5 +81,7 @@ def test_a_run_loads_no_scipy_linalg_and_numbas_linear_algebra_still_works():
             "import scipy.linalg\n"
             "assert abs(scipy.linalg.expm(np.zeros((2, 2)))[0, 0] - 1.0) < 1e-15\n")
     root = Path(_jit_cache.PACKAGE).parent
+    warm = subprocess.run([sys.executable, "-c", run], capture_output=True, text=True, timeout=600, cwd=root)
+    assert warm.returncode == 0, warm.stderr[-2000:]  # the kernels cached (compiled if the sources changed)
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=root)
     assert done.returncode == 0, done.stderr[-2000:]
