@@ -157,3 +157,40 @@ def test_figures_drawn_by_a_forked_child_are_the_same_bytes_and_a_failed_child_i
         assert sorted(p.name for p in d.glob("*.png")) == names
         for n in names:
             assert (d / n).read_bytes() == (one / n).read_bytes(), (d.name, n)
+
+
+def test_paper_draws_in_a_child_forked_before_the_simulation_and_redraws_if_it_fails(paper, tmp_path, monkeypatch):
+    """`paper.main` forks the drawer (`_Drawer`) before simulating: the figures it draws are the
+    bytes this process draws from the same result, report.md is written, and a drawer that fails
+    leaves the drawing to this process (every figure still there, nothing half-written)."""
+    import os
+
+    from vsvd_mj import paper as cmd
+
+    monkeypatch.setattr(cmd.threading, "active_count", lambda: 1)  # pytest's own threads draw nothing
+    parent, real_figures = os.getpid(), cmd.figures
+    drawn_here, fail_in_child = [], []
+
+    def figures(res, out):
+        if os.getpid() == parent:
+            drawn_here.append(out)
+        elif fail_in_child:
+            raise RuntimeError("a drawer that fails")
+        return real_figures(res, out)
+    monkeypatch.setattr(cmd, "figures", figures)
+    early, failed, here = tmp_path / "early", tmp_path / "failed", tmp_path / "here"
+    cmd.main(early)
+    assert drawn_here == []  # the forked drawer drew them all
+    fail_in_child.append(True)
+    cmd.main(failed)
+    assert drawn_here == [failed]  # its child failed: drawn here
+    monkeypatch.setattr(cmd, "_fork", lambda child: 0)
+    here.mkdir()
+    real_figures(paper, here)
+    names = sorted(p.name for p in here.glob("*.png"))
+    assert len(names) == 12 and not list(tmp_path.rglob("*.part"))
+    for d in (early, failed):
+        assert (d / "report.md").is_file()
+        assert sorted(p.name for p in d.glob("*.png")) == names
+        for n in names:
+            assert (d / n).read_bytes() == (here / n).read_bytes(), (d.name, n)

@@ -20,7 +20,7 @@ if os.name == "posix" and os.uname().sysname == "Linux" and not (os.environ.get(
 # numba's disk cache keyed by every source file (a kernel's cache otherwise misses changes in
 # the kernels it calls): before any module below defines a kernel
 from ._jit_cache import configure as _configure_jit_cache
-from ._jit_cache import configure_numba as _configure_numba  # noqa: E402
+from ._jit_cache import configure_numba as _configure_numba
 
 _configure_jit_cache()
 _configure_numba()  # cached kernels load without numba's compiler registries (imports numba)

@@ -624,6 +624,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # the `vsvd-mj` program itself, not a caller in its own process
+        import gc
+
+        # The ~130 000 objects of the imports (numpy, numba, MuJoCo) are kept for the whole
+        # process; frozen, the garbage collector no longer walks them at each full collection
+        # (~15-35 ms each, about 5 % of a fresh `vsvd-mj run`). Not for in-process callers
+        # (tests): freezing keeps whatever garbage exists at that moment for good.
+        gc.freeze()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

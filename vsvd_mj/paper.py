@@ -12,7 +12,9 @@ tire is rl (3) and the outside rear rr (4), the outside front fr (2).
 
 from __future__ import annotations
 
+import gc
 import os
+import pickle
 import sys
 import threading
 import time
@@ -331,26 +333,103 @@ def main(out: str | Path, strut_model: str | None = None, scenario: str | Path |
          progress=None) -> dict:
     """Run the paper scenario (or ``scenario``), write its data, figures and report.
 
-    Returns the timings (s) and the result."""
+    The figures are drawn by a process forked before the simulation (`_Drawer`), which imports
+    matplotlib while this one simulates; where that is not possible, here. Returns the timings
+    (s) and the result."""
     from .output import ensure_out_dir
 
     sc = paper_scenario(strut_model, scenario)
     out = ensure_out_dir(out)
-    t0 = time.perf_counter()
+    drawer = _Drawer.start()
     try:
-        res = run(sc, progress=progress)
-    except Interrupted as e:  # the rows it had, marked; no figures of a partial run
-        if e.partial is not None:
-            e.partial.write(out)
-        raise
-    t1 = time.perf_counter()
-    res.write(out)
-    try:
-        figures(res, out)
-        write_text_atomic(out / "report.md", report(res, sc.strut_model))
-    except Interrupted as e:  # the run's data are whole; the figures each whole or not there
-        e.detail = e.detail or f"after the simulation: the CSVs and summary.json in {out}/ are complete, not every " \
-                               "figure or report.md is"
-        raise
+        t0 = time.perf_counter()
+        try:
+            res = run(sc, progress=progress)
+        except Interrupted as e:  # the rows it had, marked; no figures of a partial run
+            if e.partial is not None:
+                e.partial.write(out)
+            raise
+        t1 = time.perf_counter()
+        res.write(out)
+        try:
+            write_text_atomic(out / "report.md", report(res, sc.strut_model))
+            if not drawer.draw(res, out):
+                figures(res, out)
+        except Interrupted as e:  # the run's data are whole; the figures each whole or not there
+            e.detail = e.detail or f"after the simulation: the CSVs and summary.json in {out}/ are complete, not " \
+                                   "every figure or report.md is"
+            raise
+    finally:
+        drawer.close()
     t2 = time.perf_counter()
     return {"simulation": t1 - t0, "figures": t2 - t1, "result": res}
+
+
+class _Drawer:
+    """A child process, forked before the simulation, that draws the figures once it has the result.
+
+    Importing matplotlib (~0.3 s of CPU) and drawing the twelve figures are most of `vsvd-mj
+    paper` after the simulation and need nothing from it but its result. The child imports
+    matplotlib while this process simulates (the second core), then receives the `RunResult`
+    through a pipe (pickled, ~4 MB, ~10 ms) and draws with `figures` (which forks once more, so
+    two processes draw). Where fork is missing, this process has threads, or the child fails,
+    `draw` returns False and the caller draws here: the same code, the same bytes.
+    """
+
+    def __init__(self, pid: int = 0, fd: int | None = None):
+        self.pid, self.fd = pid, fd
+
+    @classmethod
+    def start(cls) -> _Drawer:
+        if not hasattr(os, "fork") or threading.active_count() > 1:
+            return cls()
+        r, w = os.pipe()
+        pid = _fork(lambda: _drawer_child(r, w))
+        os.close(r)
+        if pid == 0:
+            os.close(w)
+            return cls()
+        return cls(pid, w)
+
+    def draw(self, res: RunResult, out: Path) -> bool:
+        """Send the result to the child, wait for its figures; True if it drew all of them."""
+        if self.fd is None:
+            return False
+        try:
+            with os.fdopen(self.fd, "wb") as f:
+                self.fd = None
+                pickle.dump((res, Path(out)), f, protocol=pickle.HIGHEST_PROTOCOL)
+        except OSError:  # the child is gone (its message is on stderr)
+            pass
+        return self._wait() == 0
+
+    def _wait(self) -> int | None:
+        if not self.pid:
+            return None
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = 0
+        return os.WEXITSTATUS(status) if os.WIFEXITED(status) else None
+
+    def close(self) -> None:
+        """Without a result sent (an interrupt, an error): the child reads end-of-file and leaves."""
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        self._wait()
+
+
+def _drawer_child(r: int, w: int) -> None:
+    os.close(w)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # the import this child exists to do early
+
+    gc.freeze()  # matplotlib's objects live until this child exits: spared the full collections
+
+    with os.fdopen(r, "rb") as f:
+        try:
+            res, out = pickle.load(f)
+        except EOFError:  # the parent sent nothing: no figures wanted
+            return
+    figures(res, out)
