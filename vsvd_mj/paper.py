@@ -425,7 +425,11 @@ def _drawer_child(r: int, w: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot  # the import this child exists to do early
 
-    gc.freeze()  # matplotlib's objects live until this child exits: spared the full collections
+    # matplotlib's objects live until this child exits: frozen, no collection walks them; and
+    # the drawing runs without the collector (~5 % of its CPU in collections that free little
+    # before the child exits: the figures' cycles, a few MB each, go with the process)
+    gc.freeze()
+    gc.disable()
 
     with os.fdopen(r, "rb") as f:
         try:
