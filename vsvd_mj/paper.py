@@ -136,16 +136,45 @@ def figures(res: RunResult, out: Path) -> list[Path]:
 
 
 def _draw(plt, jobs, out: Path) -> None:
-    for name, title, xlabel, ylabel, draw in jobs:
-        f = plt.figure(figsize=(7, 4.2))
-        ax = _ax(f, title, xlabel, ylabel)
-        draw(ax)
-        ax.legend(fontsize=8)
-        # fixed margins: tight_layout measured every label once more per figure, a third of the
-        # drawing time; these fit every figure here (ticks to 5 digits, one-line titles)
-        f.subplots_adjust(left=0.12, right=0.975, bottom=0.12, top=0.92)
-        _save(f, out / name)
+    # One figure and one Axes for all the jobs, emptied between them (`_empty`): a new Axes per
+    # figure made its ticks (three lines and two labels each, ~20 a figure) and its spines anew,
+    # a quarter of the drawing's CPU. The pixels are those of a fresh figure (tests/test_paper.py
+    # compares the files of every order in which they are drawn).
+    f = plt.figure(figsize=(7, 4.2))
+    ax = None
+    try:
+        for name, title, xlabel, ylabel, draw in jobs:
+            if ax is None:
+                ax = _ax(f, title, xlabel, ylabel)
+            else:
+                _empty(ax)
+                ax.set_title(title)
+                ax.set_xlabel(xlabel)
+                ax.set_ylabel(ylabel)
+            draw(ax)
+            ax.legend(fontsize=8)
+            # fixed margins: tight_layout measured every label once more per figure, a third of
+            # the drawing time; these fit every figure here (ticks to 5 digits, one-line titles)
+            f.subplots_adjust(left=0.12, right=0.975, bottom=0.12, top=0.92)
+            _save(f, out / name)
+    finally:
         plt.close(f)
+
+
+def _empty(ax) -> None:
+    """Back to the state `_ax` leaves a new Axes in, keeping its ticks: no artists, no legend,
+    linear scales, automatic limits and aspect, the colour cycle from its start."""
+    for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts, *ax.images]:
+        artist.remove()
+    legend = ax.get_legend()
+    if legend is not None:
+        legend.remove()
+    ax.set_xscale("linear")
+    ax.set_yscale("linear")
+    ax.set_aspect("auto", adjustable="box")
+    ax.set_prop_cycle(None)
+    ax.relim()
+    ax.autoscale(enable=True)
 
 
 def _draw_all(plt, jobs, out: Path) -> None:
