@@ -379,10 +379,11 @@ def main(out: str | Path, strut_model: str | None = None, scenario: str | Path |
                 e.partial.write(out)
             raise
         t1 = time.perf_counter()
+        drawer.send(res, out)  # it draws while this process writes the data and the report
         res.write(out)
         try:
             write_text_atomic(out / "report.md", report(res, sc.strut_model))
-            if not drawer.draw(res, out):
+            if not drawer.wait():
                 figures(res, out)
         except Interrupted as e:  # the run's data are whole; the figures each whole or not there
             e.detail = e.detail or f"after the simulation: the CSVs and summary.json in {out}/ are complete, not " \
@@ -402,7 +403,7 @@ class _Drawer:
     matplotlib while this process simulates (the second core), then receives the `RunResult`
     through a pipe (pickled, ~4 MB, ~10 ms) and draws with `figures` (which forks once more, so
     two processes draw). Where fork is missing, this process has threads, or the child fails,
-    `draw` returns False and the caller draws here: the same code, the same bytes.
+    `wait` returns False and the caller draws here: the same code, the same bytes.
     """
 
     def __init__(self, pid: int = 0, fd: int | None = None):
@@ -420,16 +421,19 @@ class _Drawer:
             return cls()
         return cls(pid, w)
 
-    def draw(self, res: RunResult, out: Path) -> bool:
-        """Send the result to the child, wait for its figures; True if it drew all of them."""
+    def send(self, res: RunResult, out: Path) -> None:
+        """Send the result to the child, which then draws the figures into `out`."""
         if self.fd is None:
-            return False
+            return
         try:
             with os.fdopen(self.fd, "wb") as f:
                 self.fd = None
                 pickle.dump((res, Path(out)), f, protocol=pickle.HIGHEST_PROTOCOL)
-        except OSError:  # the child is gone (its message is on stderr)
+        except OSError:  # the child is gone (its message is on stderr); `wait` says so
             pass
+
+    def wait(self) -> bool:
+        """Wait for the child; True if it drew every figure (sent, and it exited 0)."""
         return self._wait() == 0
 
     def _wait(self) -> int | None:
