@@ -90,10 +90,10 @@ def cache_dir(package: Path = PACKAGE) -> Path | None:
 class _SkipBlasProbe(importlib.abc.MetaPathFinder):
     """Refuses `scipy.linalg` once, to the probe in `numba.np.arraymath`'s import, and only there.
 
-    When numba first loads a compiled function (its typing registries), `numba.np.arraymath`
-    probes for a BLAS by importing `scipy.linalg.cython_blas`, which imports all of
-    `scipy.linalg` (~0.1 s of CPU, ~0.25 s of wall time on a loaded machine: a tenth of a fresh
-    `vsvd-mj run`, which uses no linear algebra in compiled code). The probe's answer only
+    When numba first loads its compiler's registries (to compile; a cached kernel is read back
+    without them, `light_cache_loads`), `numba.np.arraymath` probes for a BLAS by importing
+    `scipy.linalg.cython_blas`, which imports all of `scipy.linalg` (~0.1 s of CPU, ~0.25 s of
+    wall time on a loaded machine), though no compiled code here uses linear algebra. The probe's answer only
     chooses how numba's `np.convolve` / `np.correlate` form an inner product (BLAS dot or a
     plain loop); `np.dot` and `np.linalg` check for BLAS again when they are compiled, and get
     it. Any other import of scipy.linalg, before or after, is untouched; the finder removes

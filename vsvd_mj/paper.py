@@ -183,7 +183,8 @@ def _draw_all(plt, jobs, out: Path) -> None:
     Drawing (FreeType text, Agg, PNG encoding) is most of `vsvd-mj paper` after the simulation
     and each figure is independent: a child forked from this process (matplotlib already
     imported, copy-on-write, no second interpreter) draws every other figure while this one
-    draws the rest, so on two cores the figures take about half the wall time for ~2 % more CPU.
+    draws the rest, so on two idle cores the figures take about half the wall time, for ~0.1 s more
+    CPU (its first figure, copy-on-write faults).
     Each file is written by exactly one process, atomically, with the same code: the same bytes.
     The process has no threads to lose in the fork (one BLAS thread, `vsvd_mj/__init__.py`;
     numba and MuJoCo start none here). Where fork is missing, or the child fails, this process
