@@ -307,7 +307,10 @@ def merge(commands: list[Command]) -> Command:
         if c.drive_torque is not None:
             drive = float(c.drive_torque) + (0.0 if drive is None else drive)
         if c.brake_force is not None:
-            brake = np.asarray(c.brake_force, float) + (0.0 if brake is None else brake)
+            # two requests near the float limit sum to inf, which the loop clamps to the largest
+            # float like any other infinite request (closed_loop.apply_commands): no warning needed
+            with np.errstate(over="ignore"):
+                brake = np.asarray(c.brake_force, float) + (0.0 if brake is None else brake)
         if c.current is not None:
             cur = np.asarray(c.current, float)
             current = cur if current is None else np.maximum(current, cur)
