@@ -244,3 +244,48 @@ def test_a_second_signal_raises_at_once():
         time.sleep(1.0)
         pytest.fail("the second signal did not stop the block")
 
+
+
+MU_SPLIT_ONE_VARIANT = """[scenario]
+name = "mu_split_braking"
+duration = 9.0
+speed_kph = 100.0
+mu_left = 1.0
+mu_right = 0.3
+[manoeuvre]
+standard = "mu_split_braking"
+brake_t0 = 1.0
+brake_decel = 6.0
+[variants.uncontrolled]
+controllers = ["driver"]
+"""
+
+
+def test_interrupted_manoeuvres_keep_the_finished_ones_and_their_table(tmp_path):
+    """`vsvd-mj manoeuvres` stopped after its first manoeuvre: that one's folder and the tables of
+    what finished are written (saying where it stopped), the next one never starts."""
+    from vsvd_mj.manoeuvres import runner
+
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    (folder / "mu_split_braking.toml").write_text(MU_SPLIT_ONE_VARIANT)
+    (folder / "iso7401_step.toml").write_bytes((runner.ROOT / "scenarios" / "iso7401_step.toml").read_bytes())
+    out = tmp_path / "out"
+
+    def log(line):  # the first manoeuvre has finished: the signal arrives as its line is printed
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)
+        pytest.fail("the signal did not stop run_all")
+
+    with pytest.raises(interrupt.Interrupted) as e, interrupt.deferred():
+        runner.run_all(out, only=["iso7401_step", "mu_split_braking"], folder=folder, log=log)
+    assert e.value.exit_code == 130 and interrupt.pending() == 0
+    # run_all keeps the order of runner.FILES: iso7401_step runs first
+    assert "1 of 2 manoeuvre(s) finished" in str(e.value), str(e.value)
+    kept = json.loads((out / "manoeuvres.json").read_text())
+    assert [m["standard"] for m in kept] == ["iso7401_step"]
+    assert json.loads((out / "iso7401_step" / "summary.json").read_text())["complete"] is True
+    assert not (out / "mu_split_braking").exists()
+    md = (out / "manoeuvres.md").read_text()
+    assert "## " in md and "**Interrupted** between two manoeuvres" in md, md
+    assert _leftovers(tmp_path) == []

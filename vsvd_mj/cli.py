@@ -2,7 +2,7 @@
 
 Bad input exits 2 with one message (file, key, value, allowed range) and no traceback; a run
 that diverges exits 3 after writing what it had; one interrupted by SIGINT or SIGTERM (run, paper,
-rig, sweep) stops between chunks of its step loop, writes what it had marked "interrupted"
+rig, sweep, manoeuvres) stops between chunks of its step loop, writes what it had marked "interrupted"
 (`vsvd_mj.interrupt`) and exits 130 or 143; `--debug` shows the traceback instead.
 
 Viewers: `run --rrd FILE` writes a Rerun recording (`vsvd_mj.rerun`), `run --rerun-spawn`
@@ -306,7 +306,7 @@ def _manoeuvres_parser(sub) -> None:
                                     "and DIR/manoeuvres.csv: every metric per manoeuvre and variant.")
     mp.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     mp.add_argument("--only", action="append", metavar="NAME", help="run only this manoeuvre (repeatable)")
-    mp.set_defaults(func=cmd_manoeuvres)
+    mp.set_defaults(func=cmd_manoeuvres, interruptible=True)
 
 # --- end of standard manoeuvres ----------------------------------------------------------------
 

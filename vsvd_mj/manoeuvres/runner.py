@@ -17,7 +17,9 @@ import math
 import time
 from pathlib import Path
 
+from .. import interrupt
 from ..errors import VsvdInputError, did_you_mean
+from ..interrupt import Interrupted
 from ..output import atomic_path, ensure_out_dir, write_outputs, write_text_atomic
 from ..scenario import ROOT, Scenario, load_scenario
 from . import braking, iso3888, iso4138, iso7401, swd
@@ -181,12 +183,36 @@ def run_all(out: str | Path, *, only: list[str] | None = None, folder: Path = RO
         module(sc)
         validate(sc)
     done = []
-    for n, sc in zip(names, scenarios, strict=True):
-        t0 = time.perf_counter()
-        m = run_manoeuvre(sc, out / n)
-        log(f"{n}: {len(m['metrics'])} variant(s) in {time.perf_counter() - t0:.1f} s -> {out / n}/")
-        done.append({k: m[k] for k in ("scenario", "standard", "settings", "metrics")})
-    write_text_atomic(out / "manoeuvres.md", markdown(done) + "\n")
-    write_text_atomic(out / "manoeuvres.csv", long_csv(done))
-    write_text_atomic(out / "manoeuvres.json", json.dumps(done, indent=2) + "\n")
+    running = None  # the manoeuvre being run, for an interruption's note
+    try:
+        for n, sc in zip(names, scenarios, strict=True):
+            t0 = time.perf_counter()
+            running = n
+            m = run_manoeuvre(sc, out / n)
+            running = None
+            done.append({k: m[k] for k in ("scenario", "standard", "settings", "metrics")})
+            log(f"{n}: {len(m['metrics'])} variant(s) in {time.perf_counter() - t0:.1f} s -> {out / n}/")
+    except Interrupted as e:
+        # the finished manoeuvres are kept and their table written; the interrupted one wrote nothing
+        # (metrics of a cut-off run mean nothing) and the ones after it never started
+        _write_tables(out, done, interrupted=running)
+        e.detail = (f"{e.detail}; " if e.detail else "") + (
+            f"{len(done)} of {len(names)} manoeuvre(s) finished, kept in {out}/ (manoeuvres.md says where it "
+            "stopped)")
+        raise
+    _write_tables(out, done)
     return done
+
+
+def _write_tables(out: Path, done: list, interrupted: str | bool | None = False) -> None:
+    """manoeuvres.md, .csv and .json of the finished manoeuvres; `interrupted` (not False) marks an
+    interrupted `run_all`: the name of the manoeuvre that was running, or None (between two)."""
+    md = markdown(done)
+    if interrupted is not False:
+        where = f"while {interrupted} ran" if interrupted else "between two manoeuvres"
+        md += (f"\n**Interrupted** {where}: only the {len(done)} manoeuvre(s) above finished; "
+               "run `vsvd-mj manoeuvres` again for the rest.\n")
+    with interrupt.holding():  # a first signal while the tables are written waits for them
+        write_text_atomic(out / "manoeuvres.md", md + "\n")
+        write_text_atomic(out / "manoeuvres.csv", long_csv(done))
+        write_text_atomic(out / "manoeuvres.json", json.dumps(done, indent=2) + "\n")
