@@ -1,9 +1,10 @@
 """The semi-active "hook" law shared by `skyhook` and `groundhook` (see those modules).
 
-Per corner, with v the hooked velocity (the body's or the wheel's, world z, up positive) and v_d
-the damper's stroke rate (compression positive; the damper pushes the body up and its wheel side
-down with c v_d), the ideal hook force -c_hook v can be given by the damper only when it would be
-resisting its own stroke, i.e. when s v v_d > 0 with s = -1 for the body and +1 for the wheel:
+Per corner, with v the hooked velocity (the body's, the wheel's, the strut node's or a mix: world z,
+up positive) and v_d the damper's stroke rate (compression positive; the damper pushes the body up
+and its lower end down with c v_d), the ideal hook force -c_hook v can be given by the damper only
+when it would be resisting its own stroke, i.e. when s v v_d > 0 with s = -1 for the skyhook
+(body) and +1 for the groundhook (wheel, node):
 
     continuous:  s v v_d > 0:  c = c_hook |v| / |v_d|, clipped to [c(current_off), c(I_max)]
                  otherwise:    c = c(current_off)
@@ -28,8 +29,30 @@ to add at the wheel hop, and every c above that costs stiffness (k' 115 kN/m at 
 242 kN/m at 6000). Hence the default cap `damping_max` = DAMPING_CAP x c(0) (5092 N s/m for the
 paper's damper), near that optimum; the full range stays available as an option.
 
-Defaults of both controllers: gain = c(0) (the passive coefficient, moved to the sky or the
-ground: Karnopp's comparison), damping_max = DAMPING_CAP x c(0), mode "continuous".
+What any law can do on this strut. This was measured on a linear quarter car of one front corner
+(class C at 80 km/h, seeds 1-3), with the damper's lag and the 200 Hz hold:
+
+- The passive car runs at the damper's floor, c(0). So a semi-active law can only add damping. It
+  can never take damping away, which Karnopp's skyhook does when its sign test fails.
+- With a massless node, the strut's force is k1 x1 whatever c is. The damper sets only the rate,
+  dF/dt = k1 (v_wheel - v_body) - k1 (F - k2 x2) / c.
+  - A clipped-optimal law on that rate (c(0) or c_high by the sign of (F - F_ideal) v_d, for the
+    sky or the ground ideal) raised both metrics: the tire load by 0 to 175 % and W_k by 18 to
+    250 %, for c_high from 2 c(0) to c(I_max).
+  - Variable-stiffness switching (locked while the stroke, or the tire's deflection, grows or
+    while it shrinks) raised W_k by 10 to 250 %. Its best variant lowered the tire load by 5 %,
+    at +10 % W_k.
+- W_k weights 4-8 Hz, and there every c above c(0) stiffens the corner. Every constant c above
+  c(0) raises W_k: +5 % at 3000 N s/m. 1500 random bang-bang laws did no better than +0.24 %. Each
+  chose c(0) or c_high by the sign of a linear mix of v_body, v_wheel, v_d, the strut force and both
+  springs' deflections. The best hook on a linear mix of velocities gave -0.2 %.
+- So one corner alone cannot lower its W_k. On the car, skyhook does lower it, through pitch and
+  roll: by 1-2 % over 10 s and 0.2 % over 20 s. The tire load is another matter
+  (`controllers.groundhook`).
+
+Defaults: gain = c(0) (the passive coefficient moved to the sky or the ground: Karnopp's
+comparison; the groundhook's "extended" point takes 2 c(0)), damping_max = DAMPING_CAP x c(0),
+mode "continuous".
 """
 
 from __future__ import annotations
@@ -66,10 +89,17 @@ class HookOptions:
     """Current of the off state, and the floor of "continuous", A."""
     damping_max: float | None = None
     """Largest damping "continuous" may ask for, N s/m; None: DAMPING_CAP x c(0), at most c(I_max)."""
+    point: str | None = None
+    """The hooked point (the controller's `POINTS`); None: its first, the default."""
+    sky_weight: float | None = None
+    """Share of the body's velocity in an "extended" hook (groundhook only), 0 to 1; None: the
+    controller's default."""
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise VsvdInputError(f"{self.mode!r} is not one of {list(MODES)}", key="mode")
+        if self.sky_weight is not None:
+            check_range(self.sky_weight, 0.0, 1.0, key="sky_weight", unit="(share of the body's velocity)")
         if self.gain is not None:
             g = check_range(self.gain, 0.0, None, key="gain", unit="N s/m")
             if not math.isfinite(g):
@@ -81,23 +111,39 @@ class HookController:
 
     name = "hook"
     sign = -1.0
+    POINTS: tuple[str, ...] = ()
+    """The points this law can hook, its default first; `hooked` gives each one's velocity."""
+    SKY_WEIGHT = 0.0
+    """Default `sky_weight` of an "extended" hook."""
 
     def hooked(self, m: Measurement) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
+    def default_gain(self) -> float:
+        """Default gain as a multiple of c(0): 1, Karnopp's comparison (the passive coefficient
+        moved to the hooked point)."""
+        return 1.0
+
     def __init__(self, info: VehicleInfo, *, mode: str = "continuous", gain: float | None = None,
                  current_on: float | None = None, current_off: float = 0.0, damping_max: float | None = None,
-                 **unknown):
+                 point: str | None = None, sky_weight: float | None = None, **unknown):
         reject_unknown_options(unknown, HookOptions.__dataclass_fields__.keys(), owner=f"the {self.name} controller")
         self.options = HookOptions(mode=mode, gain=gain, current_on=current_on, current_off=current_off,
-                                   damping_max=damping_max)
+                                   damping_max=damping_max, point=point, sky_weight=sky_weight)
+        if point is not None and point not in self.POINTS:
+            raise VsvdInputError(f"{point!r} is not one of {list(self.POINTS)}", key="point")
+        self.point = self.POINTS[0] if point is None else point
+        if sky_weight is not None and self.point != "extended":
+            raise VsvdInputError(f"sky_weight applies to point = 'extended' only, not {self.point!r}",
+                                 key="sky_weight")
+        self.sky_weight = self.SKY_WEIGHT if sky_weight is None else float(sky_weight)
         self.info = info
         i_max = float(info.current_max)
         self.current_on = check_range(i_max if current_on is None else current_on, 0.0, i_max, key="current_on",
                                       unit="A (0 to info.current_max)")
         self.current_off = check_range(current_off, 0.0, i_max, key="current_off", unit="A (0 to info.current_max)")
         c0, c_top = (float(x) for x in info.damping_range)
-        self.gain = c0 if gain is None else float(gain)
+        self.gain = self.default_gain() * c0 if gain is None else float(gain)
         self.c_floor = float(info.damping_for_current(self.current_off))
         self.c_max = min(DAMPING_CAP * c0, c_top) if damping_max is None else \
             check_range(damping_max, self.c_floor, c_top, key="damping_max", unit="N s/m (c(current_off) to c(I_max))")

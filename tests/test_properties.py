@@ -296,7 +296,8 @@ _KNOWN_KEYS = ["duration", "speed_kph", "mu", "mu_left", "mu_right", "dt", "cont
                "steer_max", "k1", "k2", "c_nominal", "node_mass", "model", "file", "type", "t0", "amplitude",
                "rise_time", "rate", "frequency", "cycles", "t", "delta", "mode", "controllers", "plant",
                "strut_model", "current", "options", "dwell", "deadband", "brake_max", "gain_error",
-               "mr", "c_max", "i_max", "tau", "f_y0", "f_y_max", "c_pre", "vehicle", "tire", "variants"]
+               "mr", "c_max", "i_max", "tau", "f_y0", "f_y_max", "c_pre", "vehicle", "tire", "variants",
+               "road", "class", "gd_n0", "waviness", "seed", "length", "coherence", "height", "wavelength"]
 _new_key = st.one_of(st.sampled_from(_KNOWN_KEYS), st.text(max_size=10))
 
 
@@ -380,6 +381,12 @@ NUMERIC_KEYS = [
                                                       "steer_rate_max", "speed_kph", "speed_rate", "speed_max_kph",
                                                       "speed_gain", "speed_integral", "throttle_off_x", "brake_t0",
                                                       "brake_decel", "circle_radius")),
+    # the [road] table (issue 15), per road type: `_set` writes [road] type = the table's suffix (and
+    # class = "C" for iso8608, which needs a class or a level)
+    *(("road.iso8608", k) for k in ("gd_n0", "waviness", "seed", "length", "start", "fade", "dx", "patch_length",
+                                    "track_width")),
+    *(("road.bump", k) for k in ("height", "length", "start")),
+    *(("road.sine", k) for k in ("amplitude", "wavelength", "start", "length", "phase_right", "fade")),
 ]
 """(table, key) of every number a scenario file may hold (the controllers' and the plant's options too)."""
 _extreme = st.one_of(
@@ -395,6 +402,14 @@ _extreme = st.one_of(
 def _set(doc: dict, table: str, key: str, value) -> None:
     if table.startswith("variants.driven."):
         doc["variants"].setdefault("driven", {})["controllers"] = ["driver"]
+    if table.startswith("road."):
+        kind = table.removeprefix("road.")
+        road = doc.setdefault("road", {})
+        if road.get("type") != kind:
+            road.clear()
+            road.update({"type": kind, **({"class": "C"} if kind == "iso8608" else {})})
+        road[key] = value
+        return
     t = doc
     for part in table.split("."):
         t = t.setdefault(part, {})
@@ -424,6 +439,9 @@ def _set(doc: dict, table: str, key: str, value) -> None:
 # found by the thorough profile: a subnormal k1 overflowed the MJCF spring reference and was refused at run
 # time as "omega0: 0.0 is out of range", naming neither the file nor the key
 @example(changes=[(("strut", "k1"), 5e-324)])
+# found by the ci profile once the [road] keys were drawn: a 400-digit road length made float() raise
+# OverflowError in the road reader
+@example(changes=[(("road.iso8608", "length"), 10**400)])
 def test_every_numeric_setting_is_refused_or_runs_as_it_says(changes):
     """Any number in any numeric key of the paper scenario is refused with a line naming the file and
     the key (or saying what is allowed), or gives a scenario whose every controller runs after t = 0,

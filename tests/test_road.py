@@ -163,6 +163,7 @@ def test_bump_pothole_and_file_roads(tmp_path):
     ({"type": "gravel"}, "road.type"),
     ({"type": "file"}, "road.file"),
     ({"type": "iso8608", "class": "C", "coherence": "full"}, "road.coherence"),
+    ({"type": "iso8608", "class": "C", "length": 10**400}, "road.length"),  # beyond any float
 ])
 def test_bad_road_tables_are_refused_with_their_key(table, key):
     with pytest.raises(VsvdInputError) as e:

@@ -1,20 +1,24 @@
-"""MF 6.1 / 6.2 tire files: the reduction to MF 5.2, the 6.x camber and pressure terms, the reader.
+"""MF 6.1 / 6.2 tire files: the reduction to MF 5.2, the 6.x camber and pressure terms, the two
+places where TNO's solver differs from the book, the reader; and, opt-in, an independent
+implementation's output.
 
-No independent implementation's published output for a published MF 6.x file could be found in
-the sources reachable here (MFeval itself is not stored; its Julia port matheusft/MFeval_julia
-keeps no reference data, test/reference_data holds only a .gitkeep; NiekvanRossem/TyreDyn's
-comparison scripts print MFeval's output but store none). So the 6.x path is checked by
-(1) the reduction property: the shipped MF 5.2 reduction of TNO's 205/60R15 file, relabelled
+(1) The reduction property: the shipped MF 5.2 reduction of TNO's 205/60R15 file, relabelled
 FITTYP 62 at its nominal pressure with every 6.x-only coefficient zero (QSY7 = 1, QSY8 = 0), gives
 the MF 5.2 forces, moments, stiffnesses and radii to rounding, pure and combined slip, several
-loads; and (2) the 6.x terms against their own equations (Pacejka 2012, 4.E25, 4.E30): the camber
+loads. (2) The 6.x terms against their own equations (Pacejka 2012, 4.E25, 4.E30): the camber
 stiffness at zero slip is Fz (PKY6 + PKY7 dfz), -3602 N/rad at 4000 N with TNO's PKY6 = -0.9004,
 PKY7 = -0.2328 (the values the shipped file's header records from the MF 6.2 source), and each
-pressure coefficient scales its stiffness or friction by its factor."""
+pressure coefficient scales its stiffness or friction by its factor. (3) The trail's QDZ3 on the
+signed camber (Besselink et al. 2010, A60) and LMU' = LMU* (A = 1), as TNO's solver and MFeval
+do, against the book's |gamma| and A = 10. (4) Opt-in, `VSVD_MFEVAL_DATA`: MFeval 4.3.1's output
+for the MF 6.1 tyre of Pacejka (2012) Appendix 3; the data are third-party and not shipped
+(MFEVAL_HOWTO), so the test says so and skips where they are not given."""
 
 from __future__ import annotations
 
 import dataclasses
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,6 +38,116 @@ def _mf6(**over) -> MagicFormula:
     d.update(FITTYP=62.0, **MF6_ONLY_ZERO, QSY7=1.0, QSY8=0.0, INFLPRES=d["NOMPRES"])
     d.update(over)
     return MagicFormula(coefficients=d, source="mf6 test")
+
+
+MFEVAL_DATA = os.environ.get("VSVD_MFEVAL_DATA", "")
+MFEVAL_HOWTO = (
+    "set VSVD_MFEVAL_DATA to a folder holding pacejka_a3_205_60R15.tir, pacejka_a3_205_60R15_scaled.tir, "
+    "mfeval/pacejka_a3_205_60R15.csv and mfeval/pacejka_a3_205_60R15_scaled.csv: MFeval 4.3.1's output "
+    "(mfeval(p, inputs, 211)) for the Appendix 3 tyre of Pacejka (2012), as published in "
+    "github.com/poguitos/multibody-pogos at commit 0e5515a7645cc105aad3a6b84c947295ee2777c9, "
+    "tests/forces/data/; third-party data without a stated licence, so not redistributed here")
+needs_mfeval = pytest.mark.skipif(not MFEVAL_DATA, reason=MFEVAL_HOWTO)
+
+
+def _a3(tir: Path, pressure: float) -> MagicFormula:
+    c = dict(read_tir(tir))
+    c["INFLPRES"] = pressure
+    return MagicFormula(coefficients=c, source=f"{tir.name} at {pressure:g} Pa")
+
+
+def _compare_with_mfeval(stem: str) -> dict:
+    """Our Fx, Fy, Mz, My, and where MFeval's file has them Kxk, Kya, the relaxation lengths and
+    the peak frictions, at every row of MFeval's output for the tyre `stem`; asserts each within
+    its tolerance and returns each channel's largest difference relative to its largest magnitude."""
+    folder = Path(MFEVAL_DATA)
+    tir = folder / f"{stem}.tir"
+    lines = [ln for ln in (folder / "mfeval" / f"{stem}.csv").read_text().splitlines() if not ln.startswith("#")]
+    d = np.genfromtxt(lines, delimiter=",", names=True)
+    assert d.size > 0
+    out = {k: np.empty(d.size) for k in ("Fx", "Fy", "Mz", "My")}
+    for p in np.unique(d["p"]):
+        t, sel = _a3(tir, float(p)), d["p"] == p
+        assert t.fittyp == 61
+        out["Fx"][sel], out["Fy"][sel], out["Mz"][sel] = t.forces(d["Fz"][sel], d["kappa"][sel], d["alpha"][sel],
+                                                                 d["gamma"][sel])
+        out["My"][sel] = [mf52.rolling_resistance_moment(t.params, f, x, v)
+                          for f, x, v in zip(d["Fz"][sel], out["Fx"][sel], d["Vx"][sel], strict=True)]
+    worst = {}
+    # MFeval writes 12 significant digits; its trail has cos(alpha') = V_cx / (V_c + 1e-6), here V_cx / V_c
+    for k, tol in (("Fx", 1e-9), ("Fy", 1e-9), ("My", 1e-9), ("Mz", 1e-6)):
+        err = np.abs(out[k] - d[k])
+        worst[k] = float(err.max() / np.abs(d[k]).max())
+        i = int(np.argmax(err))
+        assert worst[k] <= tol, (k, d[i], out[k][i])
+    # the load's quantities, at zero camber (MFeval's Kya and sigma_alpha include camber)
+    names = set(d.dtype.names)
+    for row in d[d["gamma"] == 0.0] if {"Kxk", "Kya", "mux", "muy"} <= names else ():
+        t, fz = _a3(tir, float(row["p"])), float(row["Fz"])
+        s_k, s_a = t.relaxation_lengths(fz)
+        for ours, key in ((t.longitudinal_stiffness(fz), "Kxk"), (t.cornering_stiffness(fz), "Kya"),
+                          (s_k, "sigma_kappa"), (s_a, "sigma_alpha"), (t.peak_mu_x(fz), "mux"),
+                          (t.peak_mu_y(fz), "muy")):
+            if key in names:
+                assert float(ours) == pytest.approx(float(row[key]), rel=1e-10), (key, row)
+    return worst
+
+
+@needs_mfeval
+def test_mf61_matches_mfeval_for_pacejkas_appendix_3_tyre():
+    """Every row of MFeval's output for the Appendix 3 tyre (pure and combined slip, 1500-7000 N,
+    camber -0.08 to 0.08 rad, 1.8 / 2.2 / 2.6 bar): Fx, Fy and My within 1e-9 of each channel's
+    largest magnitude, Mz within 1e-6, Kxk, Kya, the relaxation lengths and peak frictions within
+    1e-10 (measured on 73 of its rows: 3e-12, Mz 5e-8). The issue's target is 0.1 %. This reference
+    found the kernel's MF 6 Dt with the book's QDZ3 |gamma| (Mz up to 7 % off at negative camber)."""
+    worst = _compare_with_mfeval("pacejka_a3_205_60R15")
+    print("largest difference / largest magnitude:", worst)
+
+
+@needs_mfeval
+def test_mf61_with_scaling_factors_matches_mfeval():
+    """The same tyre with 22 scaling factors other than 1 (the scaled file's), to the same
+    tolerances (measured on 19 rows: Fx, Fy 1e-12, Mz 6e-8). This reference found the vertical
+    shifts' LMU' with the book's A = 10 (Fy up to 1 % off, 52 N at 7000 N)."""
+    worst = _compare_with_mfeval("pacejka_a3_205_60R15_scaled")
+    print("largest difference / largest magnitude:", worst)
+
+
+def test_mf6_trail_takes_qdz3_on_the_signed_camber():
+    """Besselink et al. (2010), A60: Dt = Fz R0/Fz0 (QDZ1 + QDZ2 dfz)(1 - PPZ1 dpi)(1 + QDZ3 g +
+    QDZ4 g^2) LTR, QDZ3 on the signed camber (TNO's solver and MFeval; Pacejka 2012, 4.E43, prints
+    |g|). With every other camber term of Mz zero, the pneumatic trail's moment at +g and -g differ
+    by the factor (1 + QDZ3 g) / (1 - QDZ3 g); with |g| they would be equal."""
+    zero = {k: 0.0 for k in ("QDZ4", "QDZ8", "QDZ9", "QDZ10", "QDZ11", "QEZ4", "QEZ5", "QBZ4", "QBZ5", "QHZ3",
+                             "QHZ4", "PVY3", "PVY4", "PKY6", "PKY7", "PHY3", "PEY3", "PEY4", "PEY5", "PKY3",
+                             "PKY5", "PDY3")}
+    qdz3 = 0.5
+    base = _mf6(**zero, QDZ3=0.0)
+    signed = _mf6(**zero, QDZ3=qdz3)
+    g, fz, alpha = 0.06, 4000.0, 0.02
+    m0 = float(base.forces(fz, 0.0, alpha, g)[2])
+    mp, mn = (float(signed.forces(fz, 0.0, alpha, s * g)[2]) for s in (1.0, -1.0))
+    # Mz = -t Fy' + Mzr: with the residual's camber terms zero only the trail's Dt sees QDZ3
+    mr = float(base.forces(fz, 0.0, alpha, 0.0)[2])
+    assert m0 == pytest.approx(mr, rel=1e-12)  # no camber left in Mz but QDZ3's
+    mzr = mr - float(_mf6(**zero, QDZ3=0.0, QDZ1=0.0, QDZ2=0.0).forces(fz, 0.0, alpha, 0.0)[2])  # the trail's part
+    assert mp - m0 == pytest.approx(qdz3 * g * mzr, rel=1e-9)
+    assert mn - m0 == pytest.approx(-qdz3 * g * mzr, rel=1e-9)
+
+
+def test_mf6_vertical_shifts_take_lmu_star_unprimed():
+    """LMU' = A LMU* / (1 + (A - 1) LMU*) (Pacejka 2012, 4.E8) with A = 1 (TNO's solver, MFeval), so
+    the MF 6 vertical shift SVy = Fz (PVY1 + PVY2 dfz) LVY LMUY' scales with LMUY itself. Without
+    camber and horizontal shift (PHY1 = PHY2 = 0, gamma = 0) the lateral force at zero slip is SVy
+    alone: halving LMUY halves it (A = 10 would leave 10/11 of it)."""
+    flat = _mf6(PHY1=0.0, PHY2=0.0, PVY1=0.05)
+    half = _mf6(PHY1=0.0, PHY2=0.0, PVY1=0.05, LMUY=0.5)
+    fy1 = float(flat.forces(4000.0, 0.0, 0.0, 0.0)[1])
+    fy2 = float(half.forces(4000.0, 0.0, 0.0, 0.0)[1])
+    c = dict(read_tir(DEFAULT_TIRE))
+    fz0 = c["FNOMIN"] * c.get("LFZO", 1.0)
+    assert fy1 == pytest.approx(4000.0 * (0.05 + c["PVY2"] * (4000.0 - fz0) / fz0) * c.get("LVY", 1.0), rel=1e-12)
+    assert fy2 == pytest.approx(0.5 * fy1, rel=1e-12)
 
 
 @pytest.fixture(scope="module")

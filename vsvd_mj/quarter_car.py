@@ -7,7 +7,11 @@ it rests at q = 0. The tire is the car's radial spring and damper against the ro
 Fz = max(0, k_t (R0 - (z_w - z_r)) - c_t (v_w - dz_r/dt)), with z_r the enveloped road height
 (`vsvd_mj.road.contact.height_slope`, the tire kernel's lookup) at x = v t; the force goes on the
 carrier through `xfrc_applied`, as the car's tire kernel does (explicitly, once per step). The
-damper stays at a fixed c (the "chain" strut model at constant current).
+damper stays at a fixed c (the "chain" strut model at constant current), or a `control` callback
+sets it every control period from the corner's vertical velocities (the `Measurement` fields
+body_vz, wheel_vz, damper_velocity: a semi-active law on one corner), and the damper follows the
+command with its first-order lag (on c, which is the lag of Eq. 15's field level: c is affine in
+it).
 
 `linear_transmissibility` is the closed form of the same system: three masses (body m_s, node
 m_n, wheel m_u), springs and dampers between them and the road, solved for the steady response to
@@ -47,10 +51,15 @@ def quarter_car_xml(*, m_s: float, m_u: float, k1: float, k2: float, c: float, n
 
 
 def run_on_road(road_p: np.ndarray, road_h: np.ndarray, *, speed: float, duration: float, m_s: float, m_u: float,
-                k1: float, k2: float, c: float, node_mass: float, kt: float, ct: float, dt: float = 1e-3) -> dict:
+                k1: float, k2: float, c: float, node_mass: float, kt: float, ct: float, dt: float = 1e-3,
+                control=None, control_dt: float = 0.005, lag: float = 0.0) -> dict:
     """Drive the quarter car over the road at `speed` (m/s) for `duration` (s); per-step series.
 
-    Returns t, z_s (body displacement from rest, m), z_u (wheel), z_r (road under the tire), fz (N).
+    control: None (c fixed) or a callable (t, body_vz, wheel_vz, damper_velocity) -> commanded c
+    (N s/m), called every `control_dt` (s, a multiple of dt) with the velocities in m/s (world z, up
+    positive; the damper's stroke rate compression positive); lag: the damper's time constant, s.
+    Returns t, z_s (body displacement from rest, m), z_u (wheel), z_r (road under the tire), fz (N),
+    a_s (the body's mean acceleration over each step, m/s^2) and c (the damping in force, N s/m).
     """
     m = mujoco.MjModel.from_xml_string(quarter_car_xml(m_s=m_s, m_u=m_u, k1=k1, k2=k2, c=c, node_mass=node_mass,
                                                        dt=dt))
@@ -64,18 +73,29 @@ def run_on_road(road_p: np.ndarray, road_h: np.ndarray, *, speed: float, duratio
     f_static = (m_s + node_mass + m_u) * G
     defl0 = f_static / kt  # tire deflection at rest: z_w - z_r = R0 - defl0 at q = 0
     n = round(duration / dt)
-    out = {k: np.empty(n) for k in ("t", "z_s", "z_u", "z_r", "fz")}
+    every = max(1, round(control_dt / dt))
+    decay = math.exp(-dt / lag) if lag > 0.0 else 0.0
+    c_eff = c_cmd = c
+    out = {k: np.empty(n) for k in ("t", "z_s", "z_u", "z_r", "fz", "a_s", "c")}
     for i in range(n):
         t = i * dt
         zs = d.qpos[qa[0]]
         zu = zs + d.qpos[qa[1]] + d.qpos[qa[2]]  # wheel = body + both strut joints (all along z)
-        vu = d.qvel[va[0]] + d.qvel[va[1]] + d.qvel[va[2]]
+        vs = d.qvel[va[0]]
+        vu = vs + d.qvel[va[1]] + d.qvel[va[2]]
+        if control is not None:
+            if i % every == 0:
+                # the k2 joint's rate is the stroke rate, compression positive (the node rising)
+                c_cmd = float(control(t, vs, vu, d.qvel[va[1]]))
+            c_eff = c_cmd + (c_eff - c_cmd) * decay
+            m.dof_damping[va[1]] = c_eff
         zr, sx, _ = height_slope(road_p, road_h, speed * t, 0.0)
         vr = sx * speed  # the road's rise under the moving tire, as the kernel's v . n has it
         fz = max(0.0, kt * (defl0 - (zu - zr)) - ct * (vu - vr))
         d.xfrc_applied[carrier, 2] = fz
         mujoco.mj_step(m, d)
         out["t"][i], out["z_s"][i], out["z_u"][i], out["z_r"][i], out["fz"][i] = t, zs, zu, zr, fz
+        out["a_s"][i], out["c"][i] = (d.qvel[va[0]] - vs) / dt, c_eff
     return out
 
 

@@ -146,9 +146,15 @@ def _choice(value, choices, key, source):
 
 
 def _number(v, key, source):
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+    if isinstance(v, bool) or not isinstance(v, int | float):
         raise VsvdInputError(f"{v!r} is not a finite number", source=source, key=key)
-    return float(v)
+    try:
+        f = float(v)
+    except OverflowError:  # an integer beyond any float (TOML integers are unbounded)
+        raise VsvdInputError(f"{v!r} is not a finite number", source=source, key=key) from None
+    if not math.isfinite(f):
+        raise VsvdInputError(f"{v!r} is not a finite number", source=source, key=key)
+    return f
 
 
 def parse_road(table, *, source: str, base: Path | None) -> RoadSpec:

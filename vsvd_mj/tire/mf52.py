@@ -114,6 +114,7 @@ N_PARAMS = len(PARAM_NAMES) + 1
 LEFT, RIGHT = 1.0, -1.0
 """Side codes: of a file (p[SIDE]) and of the corner a tire is evaluated on (`mf52_forces_on`)."""
 
+_A_MU = 1.0  # A of MF 6's digressive friction scaling LMU' (`_mu_prime`)
 _EPS = 1e-6  # MFeval's epsilon in B = K / (C D + eps sgn D), K / (Kya + eps sgn Kya)
 _TINY = 1e-12  # floor of LMUY* where Bt, Br divide by it (mu_scale = 0 means no friction)
 
@@ -127,8 +128,10 @@ MF6_NOTE = """MF 6.1 / 6.2 (FITTYP 61, 62), Pacejka (2012) ch. 4.3.2 eqs. 4.E1-4
 - MF 6's camber: Kya (1 - PKY3 |g|) sin(PKY4 atan(Fz / Fz0' / ((PKY2 + PKY5 g^2)(1 + PPY2 dpi)))),
   the camber stiffness Kyg0 = Fz (PKY6 + PKY7 dfz)(1 + PPY5 dpi) LKYC, SVyg = Fz (PVY3 + PVY4 dfz)
   g LKYC LMUY', SHy = (PHY1 + PHY2 dfz) LHY + (Kyg0 g - SVyg) / Kya', Ey with PEY5 g^2, Bxa with
-  RBX3 g^2, Byk with RBY4 g^2, Dt with QDZ3 |g|, Dr with (QDZ10 + QDZ11 dfz) |g| g LKZC;
-- the "primed" friction scaling LMU' = 10 LMU* / (1 + 9 LMU*) in the vertical shifts (4.E8);
+  RBX3 g^2, Byk with RBY4 g^2, Dt with QDZ3 g (signed: Besselink et al. 2010, A60, as TNO's solver and
+  MFeval; Pacejka 2012 4.E43 has |g|), Dr with (QDZ10 + QDZ11 dfz) |g| g LKZC;
+- the "primed" friction scaling LMU' = A LMU* / (1 + (A - 1) LMU*) in the vertical shifts (4.E8) with
+  A = 1 (TNO's solver and MFeval; the book suggests 10), so LMU' = LMU*;
 - Mz' = -t Fy' with Fy' = Gyk Fy0(g = 0) (the lateral force without camber);
 - My = -R0 Fz0 LMY (QSY1 + QSY2 Fx/Fz0 + QSY3 |V/V_ref| + QSY4 (V/V_ref)^4)
   (Fz/Fz0)^QSY7 (p/p0)^QSY8 (QSY5, QSY6, camber in My, not evaluated).
@@ -207,8 +210,10 @@ def _dpi(p):
 
 @njit(cache=True, error_model="numpy")
 def _mu_prime(lmu):
-    """MF 6's LMU' = A LMU* / (1 + (A - 1) LMU*), A = 10 (4.E8): the vertical shifts' friction scaling."""
-    return 10.0 * lmu / (1.0 + 9.0 * lmu)
+    """MF 6's LMU' = A LMU* / (1 + (A - 1) LMU*) (4.E8): the vertical shifts' friction scaling. The
+    book suggests A = 10; A = 1 (so LMU' = LMU*) is what TNO's solver does, as MFeval found and as
+    MFeval's output for a scaled file shows (tests/test_tire_mf6.py: A = 10 moved Fy by up to 1 %)."""
+    return _A_MU * lmu / (1.0 + (_A_MU - 1.0) * lmu)
 
 
 @njit(cache=True, error_model="numpy")
@@ -346,8 +351,10 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     a_t = alpha + sht
     # Fz R0 / Fz0 (not Fz0'): MFeval's Dt uses Fz0' and multiplies t by LFZO, the same thing
     if mf6:
+        # QDZ3 on the signed camber, as in TNO's solver and MFeval (Besselink et al. 2010, A60), not
+        # on |gamma| as in Pacejka (2012) 4.E43: tests/test_tire_mf6.py's MFeval reference tells them apart
         dt = (fz * (r0 / fz0) * (p[P.QDZ1] + p[P.QDZ2] * dfz) * (1.0 - p[P.PPZ1] * dpi)
-              * (1.0 + p[P.QDZ3] * abs(gz) + p[P.QDZ4] * gz * gz) * p[P.LTR])
+              * (1.0 + p[P.QDZ3] * gz + p[P.QDZ4] * gz * gz) * p[P.LTR])
     else:
         dt = (fz * (r0 / fz0) * (p[P.QDZ1] + p[P.QDZ2] * dfz)
               * (1.0 + p[P.QDZ3] * gz + p[P.QDZ4] * gz * gz) * p[P.LTR])
