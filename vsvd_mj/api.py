@@ -32,6 +32,9 @@ class RunResult(Mapping):
     variants: dict[str, VariantResult]
     not_run: tuple[str, ...] = ()
     """Variants of the scenario that an interrupt kept from starting."""
+    tire: MagicFormula | None = None
+    """The tire the car variants ran on (as read from the scenario's file), for measures that need
+    it (a tire's friction at a load) without reading the file again."""
 
     def __getitem__(self, name: str) -> VariantResult:
         return self.variants[name]
@@ -107,7 +110,7 @@ def run(scenario: Scenario | str | Path, *, variants: list[str] | None = None,
 
         def so_far() -> RunResult:
             return RunResult(scenario=scenario, variants=dict(out),
-                             not_run=tuple(v.name for v in scenario.variants if v.name not in out))
+                             not_run=tuple(v.name for v in scenario.variants if v.name not in out), tire=tire)
 
         try:
             for v in scenario.variants:

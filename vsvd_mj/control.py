@@ -125,6 +125,12 @@ class VehicleInfo:
     None: the testbed's default damper (`vsvd_mj.strut.MRDamperParams`). See `current_for_damping`."""
     damper_lag: float | None = None
     """Time constant of the dampers' field lag, s (the testbed applies it to every command); None: default."""
+    peak_mu_x: tuple[float, float] | None = None
+    """The tire's peak longitudinal friction coefficient |D_x|/F_z (pure slip, zero camber) on this
+    road, as the straight line in F_z the Magic Formula's is: (μ_x at F_z = 0, dμ_x/dF_z in 1/N),
+    from the scenario's tire file times its road μ. None: not known. See `peak_friction`."""
+    peak_mu_y: tuple[float, float] | None = None
+    """The same for the peak lateral friction coefficient |D_y|/F_z: (μ_y at F_z = 0, dμ_y/dF_z in 1/N)."""
 
     def _mr(self):
         from .strut import MRDamperParams  # the one inverse of Eq. 15
@@ -151,6 +157,21 @@ class VehicleInfo:
     @property
     def wheelbase(self) -> float:
         return self.a + self.b
+
+    def peak_friction(self, fz) -> tuple[np.ndarray, np.ndarray]:
+        """(μ_x, μ_y): the tire's peak friction coefficients at normal load fz (N, >= 0), on this road.
+
+        Refuses (one line, `VsvdInputError`) when the plant did not give them (`peak_mu_x`/`peak_mu_y`).
+        """
+        if self.peak_mu_x is None or self.peak_mu_y is None:
+            from .errors import VsvdInputError
+
+            raise VsvdInputError("the vehicle information has no tire peak friction (peak_mu_x, peak_mu_y); "
+                                 "allowed: a VehicleInfo built from a tire file (vsvd_mj.sim.vehicle_info)",
+                                 key="info.peak_mu_x")
+        f = np.maximum(np.asarray(fz, dtype=float), 0.0)
+        (x0, x1), (y0, y1) = self.peak_mu_x, self.peak_mu_y
+        return x0 + x1 * f, y0 + y1 * f
 
 
 @dataclass(frozen=True, kw_only=True)

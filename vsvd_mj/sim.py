@@ -170,7 +170,29 @@ def vehicle_info(scenario: Scenario, tire: MagicFormula) -> VehicleInfo:
                        cornering_stiffness_rear=cr, wheel_radius=r_loaded, static_fz=tuple(float(f) for f in fz),
                        mu=min(scenario.mu), dt_control=scenario.control_dt, current_max=scenario.mr_damper.i_max,
                        gravity=G, steer_max=v.steer_max, drive_torque_max=v.drive_torque_max,
-                       damper_law=(mr.a0, mr.a1, mr.a2), damper_lag=mr.tau)
+                       damper_law=(mr.a0, mr.a1, mr.a2), damper_lag=mr.tau,
+                       **peak_friction_lines(tire, min(scenario.mu)))
+
+
+def peak_friction_lines(tire: MagicFormula, mu: float) -> dict[str, tuple[float, float]]:
+    """``peak_mu_x``/``peak_mu_y`` of `VehicleInfo` from the tire: its peak friction coefficients
+    |D|/F_z on a road of adhesion ``mu``, as (value at F_z = 0, slope per N).
+
+    The Magic Formula's peak coefficient is linear in the load, (PD1 + PD2·dfz)·λ_μ·μ with
+    dfz = (F_z − F_z0')/F_z0' (an MF 6 file's pressure factor is a constant), so two loads give the
+    line exactly; a third (checked) would show a file whose peak is not linear up to its F_zmax.
+    """
+    fz0 = float(tire.coefficients["FNOMIN"])
+    out = {}
+    for name, peak in (("peak_mu_x", tire.peak_mu_x), ("peak_mu_y", tire.peak_mu_y)):
+        m0, m1 = (float(peak(f, mu)) for f in (0.0, fz0))
+        line = (m0, (m1 - m0) / fz0)
+        half = float(peak(0.5 * fz0, mu))
+        if not abs(half - (line[0] + line[1] * 0.5 * fz0)) <= 1e-9 * max(abs(half), 1.0):
+            raise VsvdInputError(f"the tire's peak friction is not linear in the load ({name}: {half!r} at "
+                                 f"{0.5 * fz0:g} N); allowed a Magic Formula 5.2/6.x file", key="tire.file")
+        out[name] = line
+    return out
 
 
 def make_road(scenario: Scenario, tire: MagicFormula):

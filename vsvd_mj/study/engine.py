@@ -5,8 +5,8 @@ The study runs its points on the engine of `vsvd-mj sweep`: `vsvd_mj.sweep.engin
 compiled car cached per process, no case lost to a dying worker), each case measured where it ran
 (only the rows come back, not the time series), results in the order of the scenarios whatever
 order they finish in, so the outputs are deterministic. ``workers=0`` runs them here, in order.
-The study's measure reads the scenario's tire file once per worker process (for the tire's peak
-friction), so the workers need the repository's files: a LocalCluster has them.
+The study's measure takes the tire's peak friction from the tire the run used (`RunResult.tire`,
+the engine's per-process copy), so no worker reads a tire file again.
 """
 
 from __future__ import annotations

@@ -8,7 +8,6 @@ Outputs in DIR: `study.parquet` (pyarrow) and `study.csv` (the same rows, column
 
 from __future__ import annotations
 
-import functools
 import io
 import time
 from pathlib import Path
@@ -34,13 +33,6 @@ def validate(scenarios: list[Scenario]) -> None:
                 build_controllers(sc, v, info)
 
 
-@functools.lru_cache(maxsize=4)
-def _tire(path):
-    from ..tire import MagicFormula
-
-    return MagicFormula.from_tir(path)
-
-
 def case_of(scenario: Scenario) -> dict:
     """The grid values of a study case, read back from its scenario."""
     return {"amplitude": float(scenario.steering.peak), "speed_kph": round(scenario.speed * 3.6, 9),
@@ -56,7 +48,7 @@ def measure_case(res) -> list[dict]:
     """The rows of one case (every variant at every brake limit) from its `RunResult` (on a worker)."""
     scenario = res.scenario
     case = case_of(scenario)
-    tire = _tire(scenario.tire_file)
+    tire = res.tire  # the one the runs used (a sweep worker's, read once per process)
     mu = min(scenario.mu)
 
     def peak_mu_y(fz):
