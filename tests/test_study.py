@@ -19,10 +19,16 @@ import numpy as np
 import pytest
 
 import vsvd_mj
-from controllers.coordinated import CoordinatedController, allocate, braking_capacity, rear_load_shortfall
+from controllers.coordinated import (
+    CoordinatedController,
+    allocate,
+    braking_capacity,
+    front_share,
+    rear_load_shortfall,
+)
 from controllers.onoff import OnOffController, table2_currents
 from controllers.situation import FL, FR, RL, RR, Situation
-from tests.conftest import make_info
+from tests.conftest import SHARED_TIR, make_info
 from vsvd_mj.cli import main as cli_main
 from vsvd_mj.control import Measurement
 from vsvd_mj.errors import VsvdInputError
@@ -159,12 +165,15 @@ def test_coordinated_tracks_at_least_as_well_as_dyc_and_dyc_onoff(limit_runs):
     assert _rms_desired(res["coordinated"], d) <= best
 
 
-@pytest.mark.xfail(strict=True, reason="the goal's load part is missed at the limit scenario, narrowly (286 N "
-                   "against dyc's 287 N on chain-yield): better yaw tracking means more lateral acceleration and so "
-                   "more load transfer (README, 'The paper's future work')")
 def test_coordinated_keeps_the_inside_rear_at_least_as_loaded_as_dyc(limit_runs):
+    """The goal's load half on the limit scenario (chain-yield): the inside rear's minimum normal
+    force no lower than dyc's (measured 294 against 287 N). The share feedback moves about 7 N of
+    lateral load transfer to the front (χ from 0.503 to 0.505) and the coordinated car turns as
+    hard as dyc's (peak |a_y| within 1 %), so the gain is the split, not a gentler turn."""
     res = limit_runs["chain-yield"]
-    assert np.min(res["coordinated"]["fz_rl"]) >= np.min(res["dyc"]["fz_rl"])
+    c, d = res["coordinated"], res["dyc"]
+    assert np.min(c["fz_rl"]) >= np.min(d["fz_rl"])
+    assert np.max(np.abs(c["ay"])) == pytest.approx(np.max(np.abs(d["ay"])), rel=0.01)
 
 
 # ---- oversteer -----------------------------------------------------------------------------------------
@@ -272,12 +281,89 @@ def test_rear_load_shortfall_from_the_ellipse():
     assert rear_load_shortfall(624.0, 500.0, 704.0, 1.04, 0.88) == pytest.approx(1000.0 - 500.0)
 
 
+def test_front_share_of_the_lateral_load_transfer():
+    # left turn: the outside is the right side; d_f = (5000 − 1000)/2, d_r = (4500 − 500)/2
+    chi, total = front_share(0.05, [1000.0, 5000.0, 500.0, 4500.0])
+    assert total == pytest.approx(4000.0) and chi == pytest.approx(0.5)
+    chi, total = front_share(0.05, [500.0, 5500.0, 1500.0, 3500.0])  # the front carries 2500 of 3500
+    assert chi == pytest.approx(2500.0 / 3500.0)
+    chi, total = front_share(-0.05, [5000.0, 1000.0, 4500.0, 500.0])  # a right turn mirrors it
+    assert chi == pytest.approx(0.5) and total == pytest.approx(4000.0)
+    assert math.isnan(front_share(0.05, [3000.0] * 4)[0])
+
+
+def _peak_info(**over):
+    # a straight-line tire peak: μ_x = 1.1 − 2.0e-5·F_z, μ_y = 0.94 − 1.6e-5·F_z (the shipped tire's order)
+    return make_info(dt_control=0.005, peak_mu_x=(1.1, -2.0e-5), peak_mu_y=(0.94, -1.6e-5), **over)
+
+
+def _understeer(t, fz, fy=(0.0, 0.0, 0.0, 0.0), delta=0.05, vx=22.0):
+    z = np.zeros(4)
+    return Measurement(t=t, delta=delta, vx=vx, vy=0.0, yaw_rate=0.0, ay=0.0, fz=np.asarray(fz, float),
+                       fx=z, fy=np.asarray(fy, float), omega=np.full(4, vx / 0.3), damping=z, current=z)
+
+
+def test_coordinated_front_current_integrates_the_share_error():
+    """Held understeer, left turn: with the front carrying less than the target share the front current
+    rises at current_on/(0.1·share_time) per unit share error, up to current_on; with more, it stays soft."""
+    info = _peak_info()
+    c = CoordinatedController(info, front_share=0.55, share_time=0.5)
+    low = [1500.0, 4500.0, 500.0, 4500.0]  # d_f = 1500, d_r = 2000: χ = 0.4286
+    cur = [float(c.update(_understeer(k * 0.005, low)).current[FL]) for k in range(120)]
+    rate = 2.0 / (0.1 * 0.5) * (0.55 - 1500.0 / 3500.0)  # A/s
+    # once the reference has built up past the deadband (the first sample or so), it ramps at that rate
+    np.testing.assert_allclose(np.diff(cur[5:15]), rate * 0.005, rtol=1e-9)
+    assert cur[-1] == 2.0  # reached, and held at, current_on
+    c.reset()
+    high = [500.0, 5500.0, 1500.0, 3500.0]  # χ = 0.714 > 0.55
+    assert all(c.update(_understeer(k * 0.005, high)).current[FL] == 0.0 for k in range(40))
+    # the rear is never stiffened
+    assert not c.update(_understeer(1.0, low)).current[2:].any()
+
+
+def test_coordinated_uses_the_tire_friction_it_is_given():
+    """The second tire (inside front) brakes to its ellipse capacity μ_x(F_z)·F_z, with μ_x from the
+    vehicle information: halve the line (a road of μ 0.5) and the capacity halves."""
+    fz = [300.0, 5000.0, 400.0, 4800.0]
+    for scale in (1.0, 0.5):
+        info = make_info(dt_control=0.005, peak_mu_x=(1.1 * scale, -2.0e-5 * scale),
+                         peak_mu_y=(0.94 * scale, -1.6e-5 * scale))
+        c = CoordinatedController(info, moment_scale=5000.0)  # asks for more than the inside rear gives
+        b = [c.update(_understeer(k * 0.005, fz)).brake_force for k in range(5)][-1]  # past the first, neutral sample
+        assert b[RL] == 1000.0
+        assert b[FL] == pytest.approx(scale * (1.1 - 2.0e-5 * 300.0) * 300.0, rel=1e-12)
+    with pytest.raises(VsvdInputError, match="peak friction"):
+        CoordinatedController(make_info(dt_control=0.005))
+
+
+def test_vehicle_info_peak_friction_follows_the_tire_file_and_the_road():
+    """`VehicleInfo.peak_friction` is the loaded tire's |D|/F_z at any load, times the road's μ: the
+    shipped tire, the same on a μ 0.5 road, and another file (the MF 5.2 sample of tests/data)."""
+    import dataclasses
+
+    from vsvd_mj.sim import load_tire, vehicle_info
+
+    base = vsvd_mj.load_scenario(LIMIT)
+    loads = np.array([0.0, 300.0, 2500.0, 4000.0, 6000.0])
+    for sc in (base, dataclasses.replace(base, mu_left=0.5, mu_right=0.5),
+               dataclasses.replace(base, tire_file=SHARED_TIR)):
+        tire = load_tire(sc)
+        mu_x, mu_y = vehicle_info(sc, tire).peak_friction(loads)
+        np.testing.assert_allclose(mu_x, tire.peak_mu_x(loads, min(sc.mu)), rtol=1e-12)
+        np.testing.assert_allclose(mu_y, tire.peak_mu_y(loads, min(sc.mu)), rtol=1e-12)
+    half = vehicle_info(dataclasses.replace(base, mu_left=0.5, mu_right=0.5), load_tire(base)).peak_friction(2500.0)
+    full = vehicle_info(base, load_tire(base)).peak_friction(2500.0)
+    assert half[0] == pytest.approx(0.5 * full[0]) and half[1] == pytest.approx(0.5 * full[1])
+    other = load_tire(dataclasses.replace(base, tire_file=SHARED_TIR))
+    assert other.peak_mu_y(4000.0) != pytest.approx(load_tire(base).peak_mu_y(4000.0), rel=1e-3)
+
+
 def test_coordinated_is_registered_and_refuses_unknown_options():
     from vsvd_mj import registry
 
     assert registry.resolve(registry.CONTROLLERS, "coordinated") is CoordinatedController
     with pytest.raises(VsvdInputError, match="did you mean"):
-        CoordinatedController(make_info(dt_control=0.005), brake_maxx=1.0)
+        CoordinatedController(_peak_info(), brake_maxx=1.0)
     assert FL == 0 and FR == 1
 
 
