@@ -22,8 +22,15 @@ from ..scenario import ROOT, STRUT_MODELS, Scenario, parse_scenario, read_toml
 
 BASE_SCENARIO = ROOT / "scenarios" / "paper_step_steer.toml"
 VARIANTS = ("desired", "uncontrolled", "onoff", "dyc", "dyc_onoff", "coordinated")
+"""The paper's variants and the coordinated controller, at every point (the figures' lines)."""
+TRADEOFF = {"coordinated_share_off": 0.0, "coordinated_share_0.51": 0.51, "coordinated_share_0.52": 0.52}
+"""The coordinated controller's family beside its default (front_share 0.505): the target front share
+χ* of the lateral load transfer (0: the front never stiffened in understeer). Run at every point, so
+that study.md can show the goal's two halves trading against each other along it."""
+ROW_VARIANTS = (*VARIANTS, *TRADEOFF)
 """Every variant of every point, in row order."""
-BRAKING = {"dyc": ["dyc"], "dyc_onoff": ["dyc", "onoff"], "coordinated": ["coordinated"]}
+BRAKING = {"dyc": ["dyc"], "dyc_onoff": ["dyc", "onoff"], "coordinated": ["coordinated"],
+           **{name: ["coordinated"] for name in TRADEOFF}}
 """The variants whose controllers brake, with their controller lists; the brake limit is their option."""
 PAPER_POINT = (0.1, 80.0)
 """The paper's own point: 0.1 rad road-wheel step at 80 km/h (§6)."""
@@ -91,6 +98,8 @@ def case_document(base: dict, case: dict, brake_limits: tuple[float, ...]) -> di
     for b in brake_limits:
         for v, ctrls in BRAKING.items():
             opts = {c: {"brake_max": float(b)} for c in ctrls if c in ("dyc", "coordinated")}
+            if v in TRADEOFF:
+                opts["coordinated"]["front_share"] = TRADEOFF[v]
             variants[variant_name(v, b)] = {"controllers": list(ctrls), "options": opts}
     doc["variants"] = variants
     return doc

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from .grid import PAPER_POINT, StudyGrid
+from .grid import PAPER_POINT, ROW_VARIANTS, TRADEOFF, StudyGrid
 
 NEAR_LIMIT = (0.75, 0.96)
 """Near-limit points: the uncontrolled car's inside rear tire uses this fraction of its peak lateral
@@ -40,6 +40,14 @@ def _amps(values) -> str:
     return ", ".join(f"{a:g}" for a in values) if values else "none"
 
 
+def _median(values) -> float:
+    v = sorted(values)
+    if not v:
+        return math.nan
+    k = len(v) // 2
+    return v[k] if len(v) % 2 else 0.5 * (v[k - 1] + v[k])
+
+
 def _f(x, fmt="{:.3f}"):
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
 
@@ -56,7 +64,8 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
     L = ["# The paper's claims across the handling range", "",
          f"Grid: amplitudes {_amps(amps)} rad; speeds {', '.join(f'{v:g}' for v in speeds)} km/h; strut models "
          f"{', '.join(models)}; DYC brake limits {', '.join(f'{b:g}' for b in brakes)} N per tire. "
-         f"{len(rows)} rows, {grid.n_points} points × 6 variants, in {seconds:.0f} s on {workers} worker(s).",
+         f"{len(rows)} rows, {grid.n_points} points × {len(ROW_VARIANTS)} variants, in {seconds:.0f} s on "
+         f"{workers} worker(s).",
          "Yaw-rate errors are RMS over 1–6 s against the desired (2-DOF) vehicle at the scenario's speed; "
          "the inside rear tire is rl (left turn). Paper values: Xu & Ahmadian 2013, Figs. 13, 14, 18 and "
          "conclusions (1) and (3).", ""]
@@ -131,34 +140,91 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
     # --- the coordinated controller's goal ---
     L += ["## The coordinated controller's goal", "",
           f"Near-limit points: the uncontrolled car's inside-rear friction use between {NEAR_LIMIT[0]:g} and "
-          f"{NEAR_LIMIT[1]:g}. Goal: RMS error (desired) ≤ min(dyc, dyc_onoff) and min F_z rl ≥ dyc's.", "",
+          f"{NEAR_LIMIT[1]:g}. Goal: RMS error (desired) ≤ min(dyc, dyc_onoff) and min F_z rl ≥ dyc's, both at "
+          "the same DYC brake limit.", "",
           "| strut model | km/h | brake N | δ rad | RMS coordinated / best of dyc, dyc_onoff "
           "| min F_z rl coordinated / dyc | peak a_y coordinated / dyc | goal |", "|---|---|---|---|---|---|---|---|"]
-    met = failed = load_failed = harder = 0
-    for m in models:
-        for v in speeds:
-            for b in brakes:
-                for a in amps:
-                    u = ix.get((m, v, b, a, "uncontrolled"))
-                    if u is None or not NEAR_LIMIT[0] <= u["uncontrolled_rl_friction_use"] <= NEAR_LIMIT[1]:
-                        continue
-                    c, d, do = (ix[(m, v, b, a, n)] for n in ("coordinated", "dyc", "dyc_onoff"))
-                    best = min(d["rms_yaw_error_desired"], do["rms_yaw_error_desired"])
-                    ok_e = c["rms_yaw_error_desired"] <= best
-                    ok_f = c["fz_rl_min"] >= d["fz_rl_min"]
-                    met += ok_e and ok_f
-                    failed += not (ok_e and ok_f)
-                    load_failed += not ok_f
-                    harder += (not ok_f) and c["peak_ay"] > d["peak_ay"]
-                    why = "met" if ok_e and ok_f else ", ".join(
-                        [*([] if ok_e else ["error"]), *([] if ok_f else ["min F_z"])]) + " not met"
-                    L.append(f"| {m} | {v:g} | {b:g} | {a:g} | {c['rms_yaw_error_desired']:.4f} / {best:.4f} | "
-                             f"{c['fz_rl_min']:.0f} / {d['fz_rl_min']:.0f} | {c['peak_ay']:.2f} / {d['peak_ay']:.2f} "
-                             f"| {why} |")
-    L += ["", f"Met at {met} of {met + failed} near-limit points. Where the load part fails ({load_failed} points), "
-          f"the coordinated car turned harder than dyc's at {harder}: more lateral acceleration is more lateral load "
-          "transfer, so better tracking and a more loaded inside rear trade against each other through a_y, and "
-          "only a stiffer front (which costs front lateral capacity, i.e. understeer) moves load back to it."]
+    near = [(m, v, b, a) for m in models for v in speeds for b in brakes for a in amps
+            if (m, v, b, a, "uncontrolled") in ix
+            and NEAR_LIMIT[0] <= ix[(m, v, b, a, "uncontrolled")]["uncontrolled_rl_friction_use"] <= NEAR_LIMIT[1]]
+
+    def verdict(p, name):
+        c, d, do = (ix[(*p, n)] for n in (name, "dyc", "dyc_onoff"))
+        best = min(d["rms_yaw_error_desired"], do["rms_yaw_error_desired"])
+        return c["rms_yaw_error_desired"] - best, c["fz_rl_min"] - d["fz_rl_min"]
+
+    def met(p, name):
+        de, df = verdict(p, name)
+        return de <= 0.0 and df >= 0.0
+
+    for p in near:
+        c, d = ix[(*p, "coordinated")], ix[(*p, "dyc")]
+        de, df = verdict(p, "coordinated")
+        why = "met" if de <= 0.0 and df >= 0.0 else ", ".join(
+            [*([] if de <= 0.0 else ["error"]), *([] if df >= 0.0 else ["min F_z"])]) + " not met"
+        L.append(f"| {p[0]} | {p[1]:g} | {p[2]:g} | {p[3]:g} | {c['rms_yaw_error_desired']:.4f} / "
+                 f"{c['rms_yaw_error_desired'] - de:.4f} | {c['fz_rl_min']:.0f} / {d['fz_rl_min']:.0f} | "
+                 f"{c['peak_ay']:.2f} / {d['peak_ay']:.2f} | {why} |")
+    n_met = sum(met(p, "coordinated") for p in near)
+    by_brake = {b: [p for p in near if p[2] == b] for b in brakes}
+    L += ["", f"Met at {n_met} of {len(near)} near-limit points ("
+          + ", ".join(f"{sum(met(p, 'coordinated') for p in ps)} of {len(ps)} at {b:g} N" for b, ps in by_brake.items())
+          + ")."]
+    # --- the trade-off along the family ---
+    family = ["coordinated_share_off", "coordinated", *(n for n in TRADEOFF if n != "coordinated_share_off")]
+    family = [n for n in family if near and (*near[0], n) in ix]
+    if near and len(family) > 1:
+        share = {"coordinated": "0.505 (default)", **{n: (f"{x:g}" if x > 0 else "off") for n, x in TRADEOFF.items()}}
+        L += ["", "## The goal's two halves along the coordinated family", "",
+              "The same controller with other targets χ* for the front's share of the lateral load transfer "
+              "(off: the front is never stiffened in understeer). A higher χ* moves load transfer to the "
+              "front axle, which loads the inside rear tire and costs the front axle lateral capacity (load "
+              "sensitivity), i.e. yaw tracking.", "",
+              "| χ* | goal met at (of " + str(len(near)) + ") | "
+              + " | ".join(f"at {b:g} N" for b in brakes) + " | median Δ RMS error vs best (rad/s) "
+              "| median Δ min F_z rl vs dyc (N) |", "|---|---|" + "---|" * len(brakes) + "---|---|"]
+        for n in family:
+            d = [verdict(p, n) for p in near]
+            L.append(f"| {share[n]} | {sum(met(p, n) for p in near)} | "
+                     + " | ".join(str(sum(met(p, n) for p in ps)) for ps in by_brake.values())
+                     + f" | {_median([x[0] for x in d]):+.4f} | {_median([x[1] for x in d]):+.0f} |")
+        any_met = [p for p in near if any(met(p, n) for n in family)]
+        none = [p for p in near if p not in any_met]
+        L += ["", f"Some member meets the goal at {len(any_met)} of {len(near)} points; none does at {len(none)}."]
+        lo, hi = family[0], family[-1]
+        for m in models:
+            ps = [p for p in near if p[0] == m]
+            slopes = []
+            for p in ps:
+                e0, e1 = ix[(*p, lo)]["rms_yaw_error_desired"], ix[(*p, hi)]["rms_yaw_error_desired"]
+                f0, f1 = ix[(*p, lo)]["fz_rl_min"], ix[(*p, hi)]["fz_rl_min"]
+                if f1 - f0 > 1.0:
+                    slopes.append((e1 - e0) / (f1 - f0))
+            if slopes:
+                L.append(f"- `{m}`: from χ* {share[lo]} to {share[hi]} the inside rear's minimum rises by "
+                         f"{_median([ix[(*p, hi)]['fz_rl_min'] - ix[(*p, lo)]['fz_rl_min'] for p in ps]):+.0f} N "
+                         f"(median) at a price of {_median(slopes) * 1e5:+.1f}e-5 rad/s of RMS error per newton "
+                         "(median; negative: both improve).")
+        if none:
+            L += ["", "Where no member meets it (the member closest to the goal, its shortfalls):", ""]
+            for p in none:
+                best = min(family, key=lambda n: max(verdict(p, n)[0] / 1e-3, -verdict(p, n)[1] / 10.0))
+                de, df = verdict(p, best)
+                d3 = ix[(*p, "dyc")]
+                L.append(f"- {p[0]}, {p[1]:g} km/h, {p[2]:g} N, δ = {p[3]:g} rad: χ* {share[best]}: RMS error "
+                         f"{de:+.4f} rad/s against the best of dyc/dyc_onoff, min F_z rl {df:+.0f} N against dyc's "
+                         f"({d3['fz_rl_min']:.0f} N).")
+        won = [verdict(p, n) for p in near for n in family if met(p, n)]
+        L += ["", "Why: the RMS error against the desired vehicle is mostly set by speed (the desired vehicle "
+              "keeps the scenario's speed; every controller follows a reference adapted to the car's own, "
+              "lower speed), and the inside rear's minimum by the peak lateral acceleration and the split of "
+              "its load transfer. A controller that tracks better turns harder and loads the inside rear less; "
+              "moving transfer to the front puts load back but costs the front axle capacity, i.e. tracking. "
+              "The fuzzy DYC's gain is brake_max·track/2, so at a higher brake limit dyc tracks better than the "
+              "coordinated controller, whose gain is set by the yaw dynamics; there no target χ* buys the "
+              "tracking back"
+              + (f"; where a member meets the goal it is by small margins (median {-_median([w[0] for w in won]):.4f} "
+                 f"rad/s of RMS error and {_median([w[1] for w in won]):.0f} N of inside-rear load)." if won else ".")]
     # --- regime ---
     L += ["", "## Which regime the paper's figures resemble", ""]
     for m in models:

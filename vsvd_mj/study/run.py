@@ -16,7 +16,7 @@ from ..errors import VsvdInputError
 from ..output import atomic_path, ensure_out_dir, write_text_atomic
 from ..scenario import Scenario
 from . import engine
-from .grid import BASE_SCENARIO, FULL, QUICK, VARIANTS, StudyGrid, build_cases, variant_name
+from .grid import BASE_SCENARIO, FULL, QUICK, ROW_VARIANTS, StudyGrid, build_cases, variant_name
 from .metrics import COLUMNS, variant_metrics
 
 
@@ -60,7 +60,7 @@ def measure_case(res) -> list[dict]:
                                 peak_mu_y=peak_mu_y)
     rows = []
     for b in brake_limits_of(scenario):
-        for v in VARIANTS:
+        for v in ROW_VARIANTS:
             r = res[variant_name(v, b)]
             m = variant_metrics(r, desired=desired, uncontrolled=unc if r.plant == "car" else None,
                                 amplitude=case["amplitude"], peak_mu_y=peak_mu_y)
