@@ -57,21 +57,46 @@ Only the public protocol (`vsvd_mj.control`) is used: measured F_z and F_y per t
 each tire's measured load on this road, from the vehicle information (`VehicleInfo.peak_friction`:
 the scenario's tire file times its road μ), so another tire file or road is honoured.
 Signs ISO 8855; corners fl, fr, rl, rr.
+
+One compiled core (`coordinated_core`, on the packed Measurement, state and parameters, calling
+the fuzzy DYC's `dyc_core` for ΔM_z) is both ``update`` and the kernel of ``compiled()``, so the
+Python and the compiled loop agree bit for bit; `braking_capacity` and `allocate` are its parts
+for Python callers.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import carray, cfunc, njit
 
-from vsvd_mj.control import Command, Measurement, VehicleInfo
+from vsvd_mj.control import (
+    C_BRAKE,
+    C_CURRENT,
+    C_DMZ,
+    C_SET_BRAKE,
+    C_SET_CURRENT,
+    M_DELTA,
+    M_FY,
+    M_FZ,
+    M_T,
+    N_CMD,
+    N_MEAS,
+    Command,
+    ControlKernel,
+    Measurement,
+    VehicleInfo,
+    kernel_signature,
+    no_command,
+)
 from vsvd_mj.errors import VsvdInputError, check_range
 
 from . import reject_unknown_options
-from .fuzzy_dyc import FuzzyDYC, FuzzyDYCOptions
-from .situation import FL, FR, RL, RR, Situation, classify
+from .fuzzy_dyc import S_ERROR, S_SITUATION, FuzzyDYC, FuzzyDYCOptions, dyc_core
+from .situation import FL, FR, RL, RR, Situation
 
 YAW_TIME_CONSTANT = 0.1
 """s: the time constant of the car's yaw mode at 80 km/h (poles about −8 and −10 /s, see `fuzzy_dyc`),
@@ -122,18 +147,35 @@ class CoordinatedOptions:
             object.__setattr__(self, name, v)
 
 
+@njit(cache=True)
+def _capacity(fz, fy, mu_x, mu_y):
+    # one tire: μ_x F_z sqrt(1 − (F_y/(μ_y F_z))²), 0 unloaded or laterally saturated
+    if fz <= 0.0:
+        return 0.0
+    use = abs(fy) / (mu_y * fz)
+    return mu_x * fz * math.sqrt(min(max(1.0 - use * use, 0.0), 1.0))
+
+
 def braking_capacity(fz, fy, mu_x, mu_y) -> np.ndarray:
     """Remaining braking force per tire inside the friction ellipse, N (>= 0).
 
     F_x,cap = μ_x·F_z·sqrt(1 − (F_y/(μ_y·F_z))²), zero for an unloaded or laterally saturated tire;
     μ_x, μ_y per tire (arrays, e.g. `VehicleInfo.peak_friction` at the measured loads) or one value.
     """
-    fz = np.maximum(np.asarray(fz, float), 0.0)
-    fy = np.asarray(fy, float)
-    mu_x = np.broadcast_to(np.asarray(mu_x, float), fz.shape)
-    mu_y = np.broadcast_to(np.asarray(mu_y, float), fz.shape)
-    use = np.divide(np.abs(fy), mu_y * fz, out=np.ones_like(fz), where=fz > 0.0)
-    return mu_x * fz * np.sqrt(np.clip(1.0 - use * use, 0.0, 1.0))
+    fz = np.asarray(fz, float)
+    fy, mx, my = (np.broadcast_to(np.asarray(x, float), fz.shape) for x in (fy, mu_x, mu_y))
+    return np.array([_capacity(float(a), float(b), float(c), float(d))
+                     for a, b, c, d in zip(fz.ravel(), fy.ravel(), mx.ravel(), my.ravel(), strict=True)]
+                    ).reshape(fz.shape)
+
+
+@njit(cache=True)
+def _front_share(delta, fz_fl, fz_fr, fz_rl, fz_rr):
+    s = 1.0 if delta > 0.0 else -1.0
+    d_f = 0.5 * s * (fz_fr - fz_fl)
+    d_r = 0.5 * s * (fz_rr - fz_rl)
+    total = d_f + d_r
+    return (d_f / total if total > 0.0 else math.nan), total
 
 
 def front_share(delta: float, fz) -> tuple[float, float]:
@@ -142,51 +184,123 @@ def front_share(delta: float, fz) -> tuple[float, float]:
     d = (F_z,outside − F_z,inside)/2 per axle, the inside being the side the car turns to (δ > 0:
     left). χ is NaN where D <= 0 (no transfer towards the outside).
     """
-    s = 1.0 if delta > 0.0 else -1.0
     fz = np.asarray(fz, float)
-    d_f = 0.5 * s * (fz[FR] - fz[FL])
-    d_r = 0.5 * s * (fz[RR] - fz[RL])
-    total = d_f + d_r
-    return (float(d_f / total) if total > 0.0 else math.nan), float(total)
+    chi, total = _front_share(float(delta), float(fz[FL]), float(fz[FR]), float(fz[RL]), float(fz[RR]))
+    return float(chi), float(total)
+
+
+@njit(cache=True)
+def _allocate_into(out, dmz, situation, delta, capacity, track_front, track_rear, brake_max):
+    # US: inside rear first (to brake_max, past its ellipse), then the inside front within its
+    # capacity; OS: the outside front only; nothing where braking would yaw the car against ΔM_z
+    for k in range(4):
+        out[k] = 0.0
+    if situation == 0 or delta == 0.0 or dmz == 0.0:
+        return
+    left_turn = delta > 0.0
+    if situation == 1:
+        first, second = (RL, FL) if left_turn else (RR, FR)
+    else:
+        first, second = (FR, -1) if left_turn else (FL, -1)
+    if (dmz > 0.0) != (first == FL or first == RL):  # braking a left tire yaws the car anticlockwise
+        return
+    need = abs(dmz)
+    lever = 0.5 * (track_front if first < 2 else track_rear)
+    # the assigned tire may brake past its ellipse: what it then loses in lateral force yaws the
+    # car the same way as its braking (rear in US, front in OS); the second may not
+    out[first] = max(min(need / lever, brake_max), 0.0)
+    need -= out[first] * lever
+    if second >= 0 and need > 0.0:
+        out[second] = max(min(need / (0.5 * track_front), brake_max, capacity[second]), 0.0)
+
 
 def allocate(dmz: float, situation: Situation, delta: float, capacity: np.ndarray, *, track_front: float,
              track_rear: float, brake_max: float) -> np.ndarray:
     """Brake force per corner (N, fl fr rl rr) realising as much of ΔM_z (N m) as the tires can.
 
     US: inside rear first, then inside front; OS: outside front. A tire on the side whose braking
-    yaws the car against ΔM_z is never used. Each tire at most min(brake_max, capacity).
+    yaws the car against ΔM_z is never used. The first tire at most brake_max, the second at most
+    min(brake_max, its capacity).
     """
     out = np.zeros(4)
-    if situation is Situation.NEUTRAL or delta == 0.0 or dmz == 0.0:
-        return out
-    left_turn = delta > 0.0
-    if situation is Situation.UNDERSTEER:
-        order = (RL, FL) if left_turn else (RR, FR)
-    else:
-        order = (FR,) if left_turn else (FL,)
-    left_side = order[0] in (FL, RL)
-    if (dmz > 0.0) != left_side:  # braking a left tire yaws the car anticlockwise (M_z > 0)
-        return out
-    need = abs(dmz)
-    for k, corner in enumerate(order):
-        lever = 0.5 * (track_front if corner in (FL, FR) else track_rear)
-        # the assigned tire (first) may brake past its ellipse: what it then loses in lateral force
-        # yaws the car the same way as its braking (rear in US, front in OS); the second may not
-        cap = brake_max if k == 0 else float(capacity[corner])
-        f = min(need / lever, brake_max, cap)
-        out[corner] = max(f, 0.0)
-        need -= out[corner] * lever
-        if need <= 0.0:
-            break
+    _allocate_into(out, float(dmz), int(situation), float(delta), np.asarray(capacity, float),
+                   float(track_front), float(track_rear), float(brake_max))
     return out
 
 
+@njit(cache=True)
 def rear_load_shortfall(f_brake: float, fz: float, fy: float, mu_x: float, mu_y: float) -> float:
     """How much normal load, N, the inside rear tire lacks to make ``f_brake`` beside its ``fy``.
 
     Inside the ellipse (F_b/(μ_x F_z))² + (F_y/(μ_y F_z))² ≤ 1, i.e. F_z ≥ sqrt((F_b/μ_x)² + (F_y/μ_y)²).
     """
     return math.hypot(f_brake / mu_x, fy / mu_y) - max(fz, 0.0)
+
+
+# packed state: the controller's own, then the fuzzy DYC's; parameters likewise (the DYC's last: their
+# length depends on its control surface)
+S_FRONT, S_OS_ON, S_SINCE, S_CHI, S_SHORTFALL, S_SITUATION_C, S_ERROR_C = range(7)
+N_OWN_STATE = 7
+(P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_DWELL, P_TRACK_F, P_TRACK_R,
+ P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT) = range(15)
+N_OWN_PARAMS = 15
+
+
+@njit(cache=True)
+def coordinated_core(meas, state, params, cmd):
+    """One control period of `CoordinatedController` on packed vectors (module docstring, steps 1-3)."""
+    dyc_state = state[N_OWN_STATE:]
+    dyc_core(meas, dyc_state, params[N_OWN_PARAMS:], cmd)  # ΔM_z, ω_rd, Δω_r; its brake is replaced
+    situation = int(dyc_state[S_SITUATION])
+    delta, t = meas[M_DELTA], meas[M_T]
+    cap = np.empty(4)
+    mux = np.empty(4)
+    muy = np.empty(4)
+    for k in range(4):
+        fz = max(meas[M_FZ + k], 0.0)
+        mux[k] = params[P_MUX0] + params[P_MUX1] * fz
+        muy[k] = params[P_MUY0] + params[P_MUY1] * fz
+        cap[k] = _capacity(meas[M_FZ + k], meas[M_FY + k], mux[k], muy[k])
+    _allocate_into(cmd[C_BRAKE:C_BRAKE + 4], cmd[C_DMZ], situation, delta, cap, params[P_TRACK_F],
+                   params[P_TRACK_R], params[P_BRAKE_MAX])
+    cmd[C_SET_BRAKE] = 1.0
+    # oversteer: the front fully stiff, the switch held at least one dwell either way
+    want_os = 1.0 if situation == 2 else 0.0
+    if want_os != state[S_OS_ON] and t - state[S_SINCE] >= params[P_DWELL] - _TIME_EPS:
+        state[S_OS_ON] = want_os
+        state[S_SINCE] = t
+    chi, transfer, shortfall = math.nan, 0.0, 0.0
+    if situation == 1:
+        rear = RL if delta > 0.0 else RR
+        # the brake force this tire is asked for before its capacity limits it (a diagnostic)
+        asked = min(abs(cmd[C_DMZ]) / (0.5 * params[P_TRACK_R]), params[P_BRAKE_MAX])
+        shortfall = rear_load_shortfall(asked, meas[M_FZ + rear], meas[M_FY + rear], mux[rear], muy[rear])
+        chi, transfer = _front_share(delta, meas[M_FZ + FL], meas[M_FZ + FR], meas[M_FZ + RL], meas[M_FZ + RR])
+    if transfer > params[P_MIN_TRANSFER]:  # understeer in a turn: integrate the share error
+        state[S_FRONT] = min(max(state[S_FRONT] + params[P_SHARE_GAIN] * (params[P_SHARE] - chi) * params[P_DT],
+                                 params[P_OFF]), params[P_ON])
+    else:  # released over one dwell, so that the body does not ring in roll
+        state[S_FRONT] = max(state[S_FRONT] - params[P_RELEASE] * params[P_DT], params[P_OFF])
+    front = params[P_ON] if state[S_OS_ON] != 0.0 else state[S_FRONT]
+    cmd[C_SET_CURRENT] = 1.0
+    cmd[C_CURRENT] = front
+    cmd[C_CURRENT + 1] = front
+    cmd[C_CURRENT + 2] = params[P_OFF]
+    cmd[C_CURRENT + 3] = params[P_OFF]
+    state[S_CHI] = chi
+    state[S_SHORTFALL] = shortfall
+    state[S_SITUATION_C] = situation
+    state[S_ERROR_C] = dyc_state[S_ERROR]
+
+
+def _kernel_py(meas, state, n_state, params, n_params, cmd):
+    coordinated_core(carray(meas, N_MEAS), carray(state, n_state), carray(params, n_params), carray(cmd, N_CMD))
+
+
+@functools.cache
+def _kernel():
+    # compiled (or loaded from numba's cache) on first use, not on import
+    return cfunc(kernel_signature(), cache=True)(_kernel_py)
 
 
 class CoordinatedController:
@@ -228,50 +342,45 @@ class CoordinatedController:
         gain_error = float(dyc_options.get("gain_error", FuzzyDYCOptions.gain_error))
         dyc_options.setdefault("moment_scale", info.yaw_inertia / (gain_error * YAW_TIME_CONSTANT))
         self.dyc = FuzzyDYC(info, brake_max=o.brake_max, deadband=o.deadband, **dyc_options)
-        self._share_gain = (o.current_on - o.current_off) / (SHARE_ERROR_SPAN * o.share_time)  # A/s per unit χ
-        self._release_rate = (o.current_on - o.current_off) / o.dwell if o.dwell > 0.0 else math.inf  # A/s
-        self._min_transfer = CORNERING_TRANSFER * float(np.mean(info.static_fz))
+        share_gain = (o.current_on - o.current_off) / (SHARE_ERROR_SPAN * o.share_time)  # A/s per unit χ
+        release = (o.current_on - o.current_off) / o.dwell if o.dwell > 0.0 else math.inf  # A/s
+        (mux0, mux1), (muy0, muy1) = info.peak_mu_x, info.peak_mu_y
+        own = [o.brake_max, o.current_on, o.current_off, o.front_share, share_gain, release,
+               CORNERING_TRANSFER * float(np.mean(info.static_fz)), o.dwell, info.track_front, info.track_rear,
+               mux0, mux1, muy0, muy1, float(info.dt_control)]
+        self.params = np.concatenate([np.asarray(own, float), self.dyc.params])
+        self.params.setflags(write=False)
+        # one state vector: the DYC's is its tail, so both views move together
+        self.state = np.zeros(N_OWN_STATE + self.dyc.state.size)
+        self.state[N_OWN_STATE:] = self.dyc.state
+        self.dyc.state = self.state[N_OWN_STATE:]
+        self.dyc.reference.state = self.dyc.state[:self.dyc.reference.state.size]
         self.reset()
+
+    @property
+    def front_current(self) -> float:
+        """The understeer front current the share feedback holds, A."""
+        return float(self.state[S_FRONT])
 
     def reset(self) -> None:
         """Soft dampers held since for ever; the DYC's reference and filter back to the start."""
         self.dyc.reset()
-        self.front_current = self.options.current_off
-        self.oversteer_on = False
-        self._since = -math.inf
+        self.state[:N_OWN_STATE] = 0.0
+        self.state[S_FRONT] = self.options.current_off
+        self.state[S_SINCE] = -math.inf
+        self.state[S_CHI] = math.nan
 
     def update(self, m: Measurement) -> Command:
-        o = self.options
-        dt = self.info.dt_control
-        c = self.dyc.update(m)  # ΔM_z, ω_rd, Δω_r (its brake command is replaced below)
-        e = c.extra["yaw_rate_error"]
-        situation = classify(m.delta, e, o.deadband)
-        mu_x, mu_y = self.info.peak_friction(m.fz)  # per tire, at its measured load
-        cap = braking_capacity(m.fz, m.fy, mu_x, mu_y)
-        brake = allocate(c.dmz, situation, m.delta, cap, track_front=self.info.track_front,
-                         track_rear=self.info.track_rear, brake_max=o.brake_max)
-        shortfall = 0.0
-        chi = math.nan
-        # oversteer: the front fully stiff, the switch held at least one dwell either way
-        want_os = situation is Situation.OVERSTEER
-        if want_os != self.oversteer_on and m.t - self._since >= o.dwell - _TIME_EPS:
-            self.oversteer_on = want_os
-            self._since = m.t
-        transfer = 0.0
-        if situation is Situation.UNDERSTEER:
-            rear = RL if m.delta > 0.0 else RR
-            # the brake force this tire is asked for before its capacity limits it (a diagnostic)
-            asked = min(abs(c.dmz) / (0.5 * self.info.track_rear), o.brake_max)
-            shortfall = rear_load_shortfall(asked, float(m.fz[rear]), float(m.fy[rear]), float(mu_x[rear]),
-                                            float(mu_y[rear]))
-            chi, transfer = front_share(m.delta, m.fz)
-        if transfer > self._min_transfer:  # understeer in a turn: integrate the share error
-            self.front_current = min(max(self.front_current + self._share_gain * (o.front_share - chi) * dt,
-                                         o.current_off), o.current_on)
-        else:  # released over one dwell, so that the body does not ring in roll
-            self.front_current = max(self.front_current - self._release_rate * dt, o.current_off)
-        front = o.current_on if self.oversteer_on else self.front_current
-        current = np.array([front, front, o.current_off, o.current_off])
-        return Command(brake_force=brake, current=current, yaw_rate_ref=c.yaw_rate_ref, dmz=c.dmz,
-                       extra={"situation": float(situation), "front_current": float(front), "front_share": chi,
-                              "rear_shortfall": shortfall, "yaw_rate_error": e})
+        cmd = no_command()
+        coordinated_core(m.packed(), self.state, self.params, cmd)
+        st = self.state
+        return Command.from_packed(cmd, extra={"situation": float(st[S_SITUATION_C]),
+                                               "front_current": float(cmd[C_CURRENT]),
+                                               "front_share": float(st[S_CHI]),
+                                               "rear_shortfall": float(st[S_SHORTFALL]),
+                                               "yaw_rate_error": float(st[S_ERROR_C])})
+
+    def compiled(self) -> ControlKernel:
+        """The compiled form: `coordinated_core` on this controller's state and parameters."""
+        k = _kernel()
+        return ControlKernel(address=k.address, state=self.state, params=self.params, owner=k)

@@ -359,6 +359,33 @@ def test_vehicle_info_peak_friction_follows_the_tire_file_and_the_road():
     assert other.peak_mu_y(4000.0) != pytest.approx(load_tire(base).peak_mu_y(4000.0), rel=1e-3)
 
 
+@pytest.mark.parametrize("path", [LIMIT, OVERSTEER])
+def test_coordinated_compiled_and_python_paths_are_bit_identical(path):
+    """`coordinated_core` is both update() and the kernel: the same run either way, the controller
+    ending in the same state; the share feedback (limit scenario) and the oversteer switch (steer
+    reversal) both act within the 3 s compared."""
+    import dataclasses
+
+    from vsvd_mj.sim import CarRun, build_controllers, load_tire, vehicle_info
+
+    sc = vsvd_mj.api.with_strut_model(dataclasses.replace(vsvd_mj.load_scenario(path), duration=3.0), "chain-yield")
+    tire = load_tire(sc)
+    info = vehicle_info(sc, tire)
+    v = sc.variant("coordinated")
+    out = []
+    for compiled in (True, False):
+        ctrls = build_controllers(sc, v, info)
+        run = CarRun(sc, v, tire=tire, info=info, controllers=ctrls)
+        assert run.kernels() is not None  # the controller offers its kernel
+        out.append((run.run(compiled=compiled), ctrls[0]))
+    (fast, c_fast), (slow, c_slow) = out
+    assert fast.complete and slow.complete and list(fast.columns) == list(slow.columns)
+    for k in fast.columns:
+        assert np.array_equal(fast[k], slow[k], equal_nan=True), k
+    assert np.array_equal(c_fast.state, c_slow.state, equal_nan=True)
+    assert np.max(fast["current_fl"]) > 0.0 and np.max(fast["brake_rl"] + fast["brake_fr"]) > 0.0
+
+
 def test_coordinated_is_registered_and_refuses_unknown_options():
     from vsvd_mj import registry
 
