@@ -64,7 +64,8 @@ def test_tiny_study_writes_one_row_per_point_and_variant(tiny_study):
     assert all(table["complete"].to_pylist())
     with open(out / "study.csv") as f:
         assert len(list(csv.DictReader(f))) == table.num_rows
-    for name in ("fig_a_inside_rear_gain.png", "fig_b_yaw_error.png", "fig_c_final_speed.png", "study.md"):
+    for name in ("fig_a_inside_rear_gain.png", "fig_b_yaw_error.png", "fig_c_final_speed.png", "fig_d_tradeoff.png",
+                 "study.md"):
         assert (out / name).stat().st_size > 1000, name
     assert "Which regime" in (out / "study.md").read_text()
 

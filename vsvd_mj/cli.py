@@ -254,7 +254,7 @@ def cmd_study(args) -> int:
     r = run_study(args.out, quick=args.quick, workers=args.workers, keep_runs=args.keep_runs)
     rows = r["rows"]
     print(f"study: {len(r['cases'])} case(s), {len(rows)} rows in {r['seconds']:.1f} s -> {args.out}/study.parquet, "
-          f"study.csv, study.md, fig_a/b/c PNGs")
+          f"study.csv, study.md, fig_a/b/c/d PNGs")
     bad = [x for x in rows if not x["complete"]]
     for x in bad:
         print(f"vsvd-mj: error: {x['strut_model']} {x['speed_kph']:g} km/h {x['amplitude']:g} rad, variant "
@@ -586,7 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "km/h), "
                                     "strut model and DYC brake limit (1000, 3000 N) with every variant (desired, "
                                     "uncontrolled, onoff, dyc, dyc_onoff, coordinated) on the sweep engine, and write "
-                                    "DIR/study.parquet, study.csv, figures (a)-(c) and study.md.")
+                                    "DIR/study.parquet, study.csv, figures (a)-(d) and study.md.")
     st.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     st.add_argument("--quick", action="store_true",
                     help="a subset: 4 amplitudes (0.02, 0.04, 0.06, 0.1 rad), 80 km/h, three strut models, 1000 N")

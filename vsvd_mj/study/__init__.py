@@ -6,7 +6,7 @@ future work (the coordinated controller).
 - `metrics`: one row of numbers per (point, variant), pure functions of the time series.
 - `engine`: the one function that hands the points to the sweep engine (Dask).
 - `limit`: the amplitude of the paper's regime found by a stated physical criterion.
-- `figures`, `report`: figures (a)-(c) and `study.md`, written from the rows.
+- `figures`, `report`: figures (a)-(d) and `study.md`, written from the rows.
 - `run`: `run_study`, the whole thing end to end (what the CLI calls).
 """
 

@@ -6,6 +6,10 @@
 (b) `fig_b_yaw_error.png`: RMS yaw-rate error against the desired vehicle, per variant, against
     the uncontrolled car's peak |a_y|; one panel per strut model (80 km/h, the first brake limit).
 (c) `fig_c_final_speed.png`: speed at 6 s, the same layout, with the paper's Fig. 13 band.
+(d) `fig_d_tradeoff.png`: the coordinated controller's family (`grid.TRADEOFF`, front_share from off
+    to 0.52) at every near-limit point: its inside-rear minimum minus dyc's against its RMS error
+    minus the better of dyc and dyc_onoff's, one line per point through the family in χ* order;
+    the goal is the lower right quadrant.
 The paper's point (0.1 rad, 80 km/h) is marked with a star, the paper's-regime scenario
 (`scenarios/paper_step_steer_limit.toml`) with a diamond.
 """
@@ -17,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..output import atomic_path
-from .grid import PAPER_POINT, VARIANTS
+from .grid import PAPER_POINT, TRADEOFF, VARIANTS
 
 STRUT_COLORS = {"chain": "tab:blue", "chain-yield": "tab:orange", "equivalent": "tab:green"}
 SPEED_STYLES = {60.0: "--", 80.0: "-", 100.0: ":"}
@@ -115,4 +119,45 @@ def draw_all(rows: list[dict], out: Path, *, limit_amplitude: float | None) -> l
         _save(fig, out / name)
         plt.close(fig)
         written.append(out / name)
+    written.append(_draw_tradeoff(plt, rows, out))
     return written
+
+
+def _draw_tradeoff(plt, rows, out: Path) -> Path:
+    from .report import NEAR_LIMIT
+
+    ix = {(r["strut_model"], r["speed_kph"], r["brake_max"], r["amplitude"], r["variant"]): r for r in rows}
+    order = sorted(["coordinated", *TRADEOFF], key=lambda n: TRADEOFF.get(n, 0.505))
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    seen = set()
+    for (m, v, b, a, name), u in ix.items():
+        if name != "uncontrolled" or not NEAR_LIMIT[0] <= u["uncontrolled_rl_friction_use"] <= NEAR_LIMIT[1]:
+            continue
+        if any((m, v, b, a, n) not in ix for n in (*order, "dyc", "dyc_onoff")):
+            continue
+        d, do = ix[(m, v, b, a, "dyc")], ix[(m, v, b, a, "dyc_onoff")]
+        best = min(d["rms_yaw_error_desired"], do["rms_yaw_error_desired"])
+        x = [ix[(m, v, b, a, n)]["fz_rl_min"] - d["fz_rl_min"] for n in order]
+        y = [1e3 * (ix[(m, v, b, a, n)]["rms_yaw_error_desired"] - best) for n in order]
+        label = f"{m}, {b:g} N" if (m, b) not in seen else None
+        seen.add((m, b))
+        ax.plot(x, y, color=STRUT_COLORS.get(m), ls="-" if b == min(r["brake_max"] for r in rows) else "--",
+                lw=0.8, alpha=0.8, label=label)
+        ax.plot(x[order.index("coordinated")], y[order.index("coordinated")], "o", color=STRUT_COLORS.get(m), ms=3)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvline(0.0, color="k", lw=0.6)
+    xl, yl = ax.get_xlim(), ax.get_ylim()
+    ax.fill_between([0.0, xl[1]], yl[0], 0.0, color="g", alpha=0.12, label="goal met (both halves)")
+    ax.set_xlim(xl)
+    ax.set_ylim(yl)
+    ax.set_xlabel("min F_z rl − dyc's (N)")
+    ax.set_ylabel("RMS error − best of dyc, dyc_onoff (10⁻³ rad/s)")
+    ax.set_title("(d) The coordinated family at the near-limit points: front_share off → 0.52 "
+                 "(dot: the default 0.505)", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "fig_d_tradeoff.png"
+    _save(fig, path)
+    plt.close(fig)
+    return path

@@ -2,7 +2,7 @@
 
 Outputs in DIR: `study.parquet` (pyarrow) and `study.csv` (the same rows, columns of
 `metrics.COLUMNS`), figures `fig_a_inside_rear_gain.png`, `fig_b_yaw_error.png`,
-`fig_c_final_speed.png`, and `study.md`. With ``keep_runs`` each case's CSVs go to
+`fig_c_final_speed.png`, `fig_d_tradeoff.png`, and `study.md`. With ``keep_runs`` each case's CSVs go to
 `DIR/runs/case_NNN/` (the per-variant CSVs of `vsvd-mj run`).
 """
 
