@@ -22,7 +22,9 @@ This controller designs both from the same physics, every control period:
    F_z and F_y. In understeer the moment is put first on the inside rear tire (braking it also
    lowers the rear lateral force, which yaws the car the same way), then on the inside front; in
    oversteer on the outside front only (braking the outside rear would cost rear lateral force,
-   i.e. more oversteer). Each tire gets at most min(brake_max, its capacity).
+   i.e. more oversteer). The first tire gets at most brake_max, past its ellipse if need be (what
+   it then loses in lateral force yaws the car the same way); the inside front at most
+   min(brake_max, its capacity).
 3. **Front damper current by feedback on the measured split of the lateral load transfer.**
    In a turn the outside tires gain what the inside ones lose; each axle's share of that transfer
    is set by its roll stiffness (paper Eq. 11-14), and the controller measures it directly from
@@ -35,11 +37,12 @@ This controller designs both from the same physics, every control period:
    What it does cost at first order is yaw balance: the front axle (the one at its limit in
    understeer) loses 4|μ'|d_f per newton moved, i.e. the understeer front stiffening is known
    for. So in understeer the front current integrates the share error toward a target just
-   above ½ (``front_share``, 0.505: half a percent of the transfer, 10-25 N at the inside rear
-   at the study's near-limit loads, about what the larger yaw-dynamics gain of step 1 buys in
-   tracking, measured at about 2.6e-5 rad/s of RMS yaw-rate error per newton moved), and never
-   beyond current_on. The feedback is on the measured share, not on a current, because how much
-   load a current moves depends on the strut: `equivalent` moves it at once and holds it,
+   above ½ (``front_share``, 0.505: half a percent of the transfer; at the study's near-limit
+   points it raises the inside rear's minimum by 7-9 N on `chain-yield` and `equivalent`, about
+   what the larger yaw-dynamics gain of step 1 buys in tracking, at 3-4e-5 rad/s of RMS yaw-rate
+   error per newton moved; `study.md` runs the family around it), and never beyond current_on.
+   The feedback is on the measured share, not on a current, because how much load a current
+   moves depends on the strut: `equivalent` moves it at once and holds it,
    `chain-yield` holds it below the damper's yield force, the viscous `chain` only delays it (it
    creeps back with τ = c/k2), so on `chain` the integrator ends up adding front damping, which
    acts in the roll transient. The integrator closes a share error of 0.1 over the whole current
