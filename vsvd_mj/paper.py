@@ -12,6 +12,7 @@ tire is rl (3) and the outside rear rr (4), the outside front fr (2).
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import os
 import pickle
@@ -408,7 +409,7 @@ class _Drawer:
     """
 
     def __init__(self, pid: int = 0, fd: int | None = None):
-        self.pid, self.fd = pid, fd
+        self.pid, self.fd, self.sent = pid, fd, False
 
     @classmethod
     def start(cls) -> _Drawer:
@@ -426,16 +427,24 @@ class _Drawer:
         """Send the result to the child, which then draws the figures into `out`."""
         if self.fd is None:
             return
+        fd, self.fd = self.fd, None
         try:
-            with os.fdopen(self.fd, "wb") as f:
-                self.fd = None
-                pickle.dump((res, Path(out)), f, protocol=pickle.HIGHEST_PROTOCOL)
+            # the figures need the variants' columns only (the tire is not picklable)
+            data = pickle.dumps((dataclasses.replace(res, tire=None), Path(out)),
+                                protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, TypeError, AttributeError):
+            os.close(fd)  # the child reads end-of-file and leaves; `wait` says nothing was drawn
+            return
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            self.sent = True
         except OSError:  # the child is gone (its message is on stderr); `wait` says so
             pass
 
     def wait(self) -> bool:
         """Wait for the child; True if it drew every figure (sent, and it exited 0)."""
-        return self._wait() == 0
+        return self._wait() == 0 and self.sent
 
     def _wait(self) -> int | None:
         if not self.pid:
