@@ -43,10 +43,15 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from numba import njit
 
+from .driveline import apply_drive
+from .loop import _call_model_data, _strut_phase, advance, aero_step
 from .scenario import ROOT, load_scenario
 from .sim import CarRun, build_controllers, load_tire, vehicle_info
 from .steering import Step
+from .tire.mf52 import load_terms, mf52_forces_on_at, relaxation_lengths_at, rolling_radius
+from .wheel import ALPHA, CORNER_SIDE, FZ, GAMMA, KAPPA, OMEGA, contact, tire_step
 
 PAPER = ROOT / "scenarios" / "paper_step_steer.toml"
 VARIANTS = ("uncontrolled", "onoff", "dyc", "dyc_onoff")
@@ -176,6 +181,186 @@ def _met(out: dict) -> dict:
         if k in out:
             met[k] = out[k] <= TARGETS[k]
     return met
+
+
+# ---- where a step's time goes ------------------------------------------------------------------
+# Each phase of the compiled step (`loop.advance`) timed alone: a compiled loop of PHASE_CALLS calls
+# at one state of the paper car in its turn, MuJoCo's state and every buffer the phase writes
+# restored before each repeat, the repeats of all phases interleaved (a burst of load from
+# elsewhere hits every phase alike), minimum and median kept.
+
+PHASE_CALLS = 1000
+PHASE_T = 3.0
+"""Simulated time of the state the phases are timed at, s (the car steady in its turn)."""
+
+
+@njit(cache=True)
+def _time_step12(n, f1, f2, m_addr, d_addr):
+    for _ in range(n):
+        _call_model_data(f1, m_addr, d_addr)
+        _call_model_data(f2, m_addr, d_addr)
+
+
+@njit(cache=True)
+def _time_tires(n, args):
+    for _ in range(n):
+        tire_step(*args)
+
+
+@njit(cache=True)
+def _time_mf(n, p, out, gamma, mu):
+    acc = 0.0
+    for _ in range(n):
+        for k in range(4):
+            lt = load_terms(p, out[k, FZ])
+            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, out[k, KAPPA], out[k, ALPHA], gamma[k], mu[k])
+            acc += fx + fy + mz
+    return acc
+
+
+@njit(cache=True)
+def _time_load_terms(n, p, out):
+    acc = 0.0
+    for _ in range(n):
+        for k in range(4):
+            acc += load_terms(p, out[k, FZ])[3]
+    return acc
+
+
+@njit(cache=True)
+def _time_contact(n, xpos, xmat, cvel, subtree_com, rootid, wheel_body, hub_body, road_p, road_h):
+    acc = 0.0
+    for _ in range(n):
+        for k in range(4):
+            c = contact(xpos, xmat, cvel, subtree_com, rootid, wheel_body[k], hub_body[k], road_p, road_h)
+            acc += c[0] + c[15] + c[20]
+    return acc
+
+
+@njit(cache=True)
+def _time_load(n, p, out):
+    acc = 0.0
+    for _ in range(n):
+        for k in range(4):
+            s_k, s_a = relaxation_lengths_at(p, load_terms(p, out[k, FZ]))
+            acc += rolling_radius(p, out[k, FZ], out[k, OMEGA]) + s_k + s_a
+    return acc
+
+
+@njit(cache=True)
+def _time_struts(n, kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping,
+                 qfrc_applied, k2_jnt, k2_dof, k2_qpos, dt, scratch):
+    for _ in range(n):
+        _strut_phase(kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping,
+                     qfrc_applied, k2_jnt, k2_dof, k2_qpos, dt, scratch)
+
+
+@njit(cache=True)
+def _time_aero_drive(n, aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied, qfrc_applied,
+                     spin_dof, drive):
+    for _ in range(n):
+        aero_step(aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied)
+        apply_drive(qfrc_applied, spin_dof, drive)
+
+
+@njit(cache=True, _nrt=False)
+def _time_advance(f1, f2, m_addr, d_addr, n, tail):
+    return advance(f1, f2, m_addr, d_addr, 0, n, *tail)
+
+
+def phases(repeats: int = 30, t: float = PHASE_T) -> dict:
+    """Per-phase cost of one 1 ms step of the paper car (uncontrolled, at PHASE_T into its turn), us.
+
+    Returns {phase: {"min_us", "median_us"}} per step (four corners where a phase is per corner),
+    and the load average around the measurement. The phases are `loop.advance`'s
+    (steer, strut, mj_step1, tires, air, driveline, mj_step2, a row every `n_out` steps) and,
+    for reference, the bench's bare loop (`mujoco.mj_step` from Python) at the same state.
+    """
+    load0 = os.getloadavg()
+    sc = load_scenario(PAPER)
+    tire = load_tire(sc)
+    info = vehicle_info(sc, tire)
+    run = CarRun(sc, sc.variant("uncontrolled"), tire=tire, info=info, controllers=[])
+    run.start()
+    r = run._r
+    n0 = round(t / sc.dt)
+    while run.running and r.i < n0:
+        run._advance_compiled([], n0 - r.i)
+    m, d = run.model, run.data
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    f1, f2, m_addr, d_addr = r.head
+    tail = r.tail
+    tire_args = tail[3:28]
+    aero_args = tail[28:30]
+    (kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping, k2_jnt, k2_dof, k2_qpos,
+     scratch) = tail[30:44]
+    drive = tail[-1]
+    (p, _r0, _kt, _ct, _vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid, wheel_body, hub_body, spin_dof,
+     _inertia, _brake, _mode, _xfrc, _qfrc, slip, out, road_p, road_h) = tire_args
+    # what the phases write, restored before each repeat (with MuJoCo's state and a mj_forward)
+    saved = [(a, a.copy()) for a in (jnt_stiffness, qpos_spring, dof_damping, i_eff, regime, scratch, slip, out,
+                                     r.rows, r.xpos_rec, r.xquat_rec, r.status)]
+    gamma = out[:, GAMMA].copy()
+
+    def restore():
+        for a, v in saved:
+            a[...] = v
+        r.i = n0
+        mujoco.mj_setState(m, d, state, spec)
+        mujoco.mj_forward(m, d)
+
+    n = PHASE_CALLS
+    tail_rec = (*tail[:44], 10, *tail[45:])  # advance's recording as in a run: a row every 10 steps
+
+    def bare():
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+
+    jobs = {
+        "mj_step from Python (the bench's bare loop)": bare,
+        "mj_step1 + mj_step2 (compiled calls)": lambda: _time_step12(n, f1, f2, m_addr, d_addr),
+        "tires (wheel.tire_step, 4 corners)": lambda: _time_tires(n, tire_args),
+        "... Magic Formula with its load terms (4 x)": lambda: _time_mf(n, p, out, gamma, mu),
+        "... ... the load terms alone (4 x mf52.load_terms)": lambda: _time_load_terms(n, p, out),
+        "... contact geometry (4 x wheel.contact)": lambda: _time_contact(n, xpos, xmat, cvel, subtree_com, rootid,
+                                                                          wheel_body, hub_body, road_p, road_h),
+        "... load terms, rolling radius, relaxation lengths (4 x)": lambda: _time_load(n, p, out),
+        "struts (loop._strut_phase, 4 struts)": lambda: _time_struts(
+            n, kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping, d.qfrc_applied,
+            k2_jnt, k2_dof, k2_qpos, dt, scratch),
+        "air and driveline (aero_step, apply_drive)": lambda: _time_aero_drive(n, *aero_args, xipos, xmat, cvel,
+                                                                               subtree_com, rootid, d.xfrc_applied,
+                                                                               d.qfrc_applied, spin_dof, drive),
+        "whole compiled step (loop.advance, a row every 10 steps)": lambda: _time_advance(f1, f2, m_addr, d_addr, n,
+                                                                                          tail_rec),
+        "the run's path (CarRun: closed_loop, no controller)": lambda: run._advance_compiled([], n),
+    }
+    times = {k: [] for k in jobs}
+    for job in jobs.values():  # compile / load, once
+        restore()
+        job()
+    for _ in range(repeats):
+        for k, job in jobs.items():
+            restore()
+            t0 = time.perf_counter()
+            job()
+            times[k].append((time.perf_counter() - t0) / n * 1e6)
+    restore()
+    res = {k: {"min_us": min(v), "median_us": statistics.median(v)} for k, v in times.items()}
+    return {"phases": res, "calls": n, "repeats": repeats, "t": t,
+            "load_average": [load0[0], os.getloadavg()[0]]}
+
+
+def phases_report(ph: dict) -> str:
+    base = ph["phases"]["mj_step1 + mj_step2 (compiled calls)"]["min_us"]
+    lines = [f"where a step goes (paper car, uncontrolled, at t = {ph['t']:g} s; {ph['calls']} calls a repeat, "
+             f"{ph['repeats']} repeats; load {ph['load_average'][0]:.1f} -> {ph['load_average'][1]:.1f}):",
+             f"  {'phase':58s} {'min us':>7s} {'median':>7s} {'min / step1+2':>13s}"]
+    for k, v in ph["phases"].items():
+        lines.append(f"  {k:58s} {v['min_us']:7.3f} {v['median_us']:7.3f} {100 * v['min_us'] / base:12.0f}%")
+    return "\n".join(lines)
 
 
 # ---- the peer ----------------------------------------------------------------------------------

@@ -154,10 +154,6 @@ def apply_commands(cmds, brake, i_cmd, i_max, diag, chan):
     `apply_channels`.
     """
     n = cmds.shape[0]
-    set_b = False
-    set_c = False
-    acc_b = np.zeros(4)
-    acc_c = np.zeros(4)
     yaw_ref = np.nan
     dmz = np.nan
     chan[0] = 0.0
@@ -170,30 +166,33 @@ def apply_commands(cmds, brake, i_cmd, i_max, diag, chan):
         if cmds[k, C_SET_DRIVE] != 0.0:
             chan[3] = cmds[k, C_DRIVE] + (chan[3] if chan[2] != 0.0 else 0.0)
             chan[2] = 1.0
-        if cmds[k, C_SET_BRAKE] != 0.0:
-            for j in range(4):
-                acc_b[j] = cmds[k, C_BRAKE + j] + (acc_b[j] if set_b else 0.0)
-            set_b = True
-        if cmds[k, C_SET_CURRENT] != 0.0:
-            for j in range(4):
-                c = cmds[k, C_CURRENT + j]
-                if set_c:
-                    a = acc_c[j]
-                    acc_c[j] = a if (a >= c or a != a) else c
-                else:
-                    acc_c[j] = c
-            set_c = True
         if yaw_ref != yaw_ref:
             yaw_ref = cmds[k, C_YAW_RATE_REF]
         if dmz != dmz:
             dmz = cmds[k, C_DMZ]
-    if set_b:
-        for j in range(4):
-            b = _finite_or_clamped(acc_b[j])
+    # wheel by wheel, on scalars (no work array: the loop allocates nothing), the controllers
+    # taken in the same order as above, so the sums and maxima are the same bits
+    for j in range(4):
+        set_b = False
+        set_c = False
+        acc_b = 0.0
+        acc_c = 0.0
+        for k in range(n):
+            if cmds[k, C_SET_BRAKE] != 0.0:
+                acc_b = cmds[k, C_BRAKE + j] + (acc_b if set_b else 0.0)
+                set_b = True
+            if cmds[k, C_SET_CURRENT] != 0.0:
+                c = cmds[k, C_CURRENT + j]
+                if set_c:
+                    acc_c = acc_c if (acc_c >= c or acc_c != acc_c) else c
+                else:
+                    acc_c = c
+                set_c = True
+        if set_b:
+            b = _finite_or_clamped(acc_b)
             brake[j] = b if b >= 0.0 else 0.0
-    if set_c:
-        for j in range(4):
-            c = _finite_or_clamped(acc_c[j])
+        if set_c:
+            c = _finite_or_clamped(acc_c)
             c = c if c > 0.0 else 0.0
             i_cmd[j] = c if c < i_max else i_max
     diag[0] = yaw_ref
@@ -218,7 +217,7 @@ def apply_channels(chan, delta, i, n, drive, omega, limits):
         drive_split(_finite_or_clamped(chan[3]), omega[2], omega[3], limits[1], limits[2], drive)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def closed_loop(i0, n, n_ctrl, dt, kernels, meas, cmds, blank, brake, i_cmd, i_max, diag, warned, chan, limits,
                 drive, qpos, qvel, out, mass, xmat, chassis, qa, da, sp, i_eff, body, vert, f1, f2, m_addr,
                 d_addr, tail):
@@ -235,7 +234,8 @@ def closed_loop(i0, n, n_ctrl, dt, kernels, meas, cmds, blank, brake, i_cmd, i_m
     while i < end:
         measure_packed(meas, i * dt, delta[i], qpos, qvel, out, mass, xmat, chassis, qa, da, sp, i_eff, body, vert)
         for k in range(kernels.shape[0]):
-            cmds[k, :] = blank
+            for c in range(blank.shape[0]):  # element by element: a row assignment may copy through a temporary
+                cmds[k, c] = blank[c]
             _call_kernel(kernels[k, K_ADDR], kernels[k, K_MEAS], kernels[k, K_STATE], kernels[k, K_NSTATE],
                          kernels[k, K_PARAMS], kernels[k, K_NPARAMS], kernels[k, K_CMD])
         apply_commands(cmds, brake, i_cmd, i_max, diag, chan)

@@ -242,13 +242,14 @@ def record_row(row, t, delta, qpos, qvel, mass, xmat, chassis, qa, da, out, brak
 
 @njit(cache=True)
 def _finite(a):
-    for x in a.ravel():
-        if not np.isfinite(x):
+    """Whether every entry of the 1-d array a is finite (indexed: no view of it is made)."""
+    for j in range(a.shape[0]):
+        if not np.isfinite(a[j]):
             return False
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance(f1, f2, m_addr, d_addr, i0, n, delta, ctrl, steer_act,
             p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
             wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode, xfrc_applied, qfrc_applied,
@@ -284,8 +285,12 @@ def advance(f1, f2, m_addr, d_addr, i0, n, delta, ctrl, steer_act,
             r = (i + 1) // n_out
             record_row(rows[r], (i + 1) * dt, delta[i + 1], qpos, qvel, mass, xmat, chassis, qa, da, out, brake_force,
                        i_eff, sp, k2_qpos, k1_qpos, diag)
-            xpos_rec[r] = xpos
-            xquat_rec[r] = xquat
+            # element by element: a whole-array assignment may copy through a temporary array
+            for b in range(xpos.shape[0]):
+                for c in range(3):
+                    xpos_rec[r, b, c] = xpos[b, c]
+                for c in range(4):
+                    xquat_rec[r, b, c] = xquat[b, c]
             if not (_finite(qpos) and _finite(qvel) and _finite(rows[r, :N_ROW - 2])):  # diagnostics may be NaN
                 status[0] = NOT_FINITE
                 return i + 1 - i0

@@ -24,7 +24,8 @@ For each wheel, from MuJoCo's current positions and velocities (after `mj_step1`
    stiffness, faded out with w = 0.5 (1 + cos(pi |V_cx| / VXLOW))) stops a standing car
    chattering, and the file's zero-slip offsets (conicity, ply-steer) are faded out with the
    same w, since they come from rolling: a parked car must not creep.
-4. Magic Formula 5.2 combined slip (`vsvd_mj.tire.mf52`) gives Fx, Fy, Mz in the contact frame,
+4. Magic Formula 5.2 combined slip (`vsvd_mj.tire.mf52`, its load's terms computed once per wheel:
+   `mf52.load_terms`) gives Fx, Fy, Mz in the contact frame,
    the tire mirrored on the corners opposite its file's TYRESIDE (`CORNER_SIDE`);
    F = Fx x_c + Fy y_c + Fz n acts at P on the wheel body, Mz about n.
 5. Rolling resistance: MF 5.2's My (`tire.mf52.rolling_resistance_moment`, QSY1-4, LMY) as the
@@ -52,11 +53,12 @@ from .road.contact import road_contact
 from .tire.mf52 import (
     LEFT,
     RIGHT,
-    cornering_stiffness,
-    longitudinal_stiffness,
-    mf52_forces_on,
+    cornering_stiffness_at,
+    load_terms,
+    longitudinal_stiffness_at,
+    mf52_forces_on_at,
     peak_mu,
-    relaxation_lengths,
+    relaxation_lengths_at,
     rolling_radius,
     rolling_resistance_moment,
 )
@@ -184,7 +186,13 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         re = rolling_radius(p, fz, omega)
         vsx = vcx - omega * re
         avx = abs(vcx)
-        s_k, s_a = relaxation_lengths(p, max(fz, 1.0))
+        # the load's terms once per wheel (the relaxation lengths', the forces', the stiffnesses'):
+        # the lengths take the load floored at 1 N, the rest the load itself, the same above 1 N
+        lt1 = load_terms(p, max(fz, 1.0))
+        lt = lt1
+        if 0.0 < fz < 1.0:
+            lt = load_terms(p, fz)
+        s_k, s_a = relaxation_lengths_at(p, lt1)
         s_k = max(s_k, SIGMA_MIN)
         s_a = max(s_a, SIGMA_MIN)
         u = state[k, 0]
@@ -197,8 +205,8 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
                 # the deflection at which it slides (peak friction over the tread stiffness K/sigma)
                 # so a wheel locked to a stop does not keep a sliding slip that pushes the car back
                 mux, muy = peak_mu(p, fz, mu[k])
-                u_max = mux * fz * s_k / max(longitudinal_stiffness(p, fz), 1.0)
-                v_max = muy * fz * s_a / max(abs(cornering_stiffness(p, fz)), 1.0)
+                u_max = mux * fz * s_k / max(longitudinal_stiffness_at(lt), 1.0)
+                v_max = muy * fz * s_a / max(abs(cornering_stiffness_at(p, lt)), 1.0)
                 u = min(max(u, -u_max), u_max)
                 v = min(max(v, -v_max), v_max)
         else:
@@ -214,18 +222,18 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         fy = 0.0
         mz = 0.0
         if fz > 0.0:
-            fx, fy, mz = mf52_forces_on(p, CORNER_SIDE[k], fz, kappa, alpha, gamma, mu[k])
+            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, kappa, alpha, gamma, mu[k])
             if avx < vxlow:
                 w = 0.5 * (1.0 + math.cos(math.pi * avx / vxlow))
                 # the file's offsets at zero slip (conicity, ply-steer, rolling effects) need a
                 # rolling tire: fade them out towards standstill, or a parked car creeps sideways
-                fx0, fy0, mz0 = mf52_forces_on(p, CORNER_SIDE[k], fz, 0.0, 0.0, gamma, mu[k])
+                fx0, fy0, mz0 = mf52_forces_on_at(p, CORNER_SIDE[k], lt, 0.0, 0.0, gamma, mu[k])
                 fx -= w * fx0
                 fy -= w * fy0
                 mz -= w * mz0
                 m_c = fz / 9.81
-                cxs = longitudinal_stiffness(p, fz) / s_k
-                cys = abs(cornering_stiffness(p, fz)) / s_a
+                cxs = longitudinal_stiffness_at(lt) / s_k
+                cys = abs(cornering_stiffness_at(p, lt)) / s_a
                 fx -= w * 2.0 * math.sqrt(cxs * m_c) * vsx
                 fy -= w * 2.0 * math.sqrt(cys * m_c) * vcy
                 # the damping must not make the tire grip beyond its friction

@@ -64,13 +64,19 @@ __all__ = [
     "SIDE",
     "P",
     "cornering_stiffness",
+    "cornering_stiffness_at",
+    "load_terms",
     "longitudinal_stiffness",
+    "longitudinal_stiffness_at",
     "mf52_forces",
+    "mf52_forces_at",
     "mf52_forces_on",
+    "mf52_forces_on_at",
     "pack_params",
     "param_index",
     "peak_mu",
     "relaxation_lengths",
+    "relaxation_lengths_at",
     "rolling_radius",
 ]
 
@@ -227,13 +233,44 @@ def _kya(p, fz, fz0p, gamma_y):
     """Cornering stiffness Kya = PKY1 Fz0' sin(PKY4 atan(Fz / (PKY2 Fz0'))) (1 - PKY3 |gy|) LKY;
     MF 6.x: PKY1 Fz0' (1 + PPY1 dpi) (1 - PKY3 |g|) sin(PKY4 atan(Fz / Fz0' / ((PKY2 + PKY5 g^2)
     (1 + PPY2 dpi)))) LKY (4.E25)."""
+    return _kya_s(p, fz0p, gamma_y, _kya_sin(p, fz, fz0p, gamma_y))
+
+
+@njit(cache=True, error_model="numpy")
+def _kya_sin(p, fz, fz0p, gamma_y):
+    """The load's factor sin(PKY4 atan(...)) of `_kya` (MF 5.2: independent of the camber)."""
+    if _mf6(p):
+        dpi = _dpi(p)
+        return math.sin(p[P.PKY4] * math.atan(fz / fz0p / ((p[P.PKY2] + p[P.PKY5] * gamma_y * gamma_y)
+                                                           * (1.0 + p[P.PPY2] * dpi))))
+    return math.sin(p[P.PKY4] * math.atan(fz / (p[P.PKY2] * fz0p)))
+
+
+@njit(cache=True, error_model="numpy")
+def _kya_s(p, fz0p, gamma_y, s):
+    """`_kya` from its sin factor s (`_kya_sin` at the same load and camber), in the same order of
+    operations, so the same bits."""
     if _mf6(p):
         dpi = _dpi(p)
         return (p[P.PKY1] * fz0p * (1.0 + p[P.PPY1] * dpi) * (1.0 - p[P.PKY3] * abs(gamma_y))
-                * math.sin(p[P.PKY4] * math.atan(fz / fz0p / ((p[P.PKY2] + p[P.PKY5] * gamma_y * gamma_y)
-                                                             * (1.0 + p[P.PPY2] * dpi)))) * p[P.LKY])
-    return (p[P.PKY1] * fz0p * math.sin(p[P.PKY4] * math.atan(fz / (p[P.PKY2] * fz0p)))
+                * s * p[P.LKY])
+    return (p[P.PKY1] * fz0p * s
             * (1.0 - p[P.PKY3] * abs(gamma_y)) * p[P.LKY])
+
+
+L_FZ, L_FZ0P, L_DFZ, L_KXK, L_KYSIN = range(5)
+"""Layout of `load_terms`' tuple."""
+
+
+@njit(cache=True, error_model="numpy")
+def load_terms(p, fz):
+    """What depends on the load alone, computed once per wheel and step and shared by the force
+    evaluations, the relaxation lengths and the slip stiffnesses at that load (`*_at` kernels):
+    (Fz clipped to FZMAX, Fz0', dfz, Kxk, the sin factor of Kya at zero camber) (`L_*`).
+    Fz > 0. Each `*_at` kernel gives exactly the bits of its plain form at the same Fz."""
+    fz = min(fz, p[P.FZMAX])
+    fz0p, dfz = _load(p, fz)
+    return fz, fz0p, dfz, _kxk(p, fz, dfz), _kya_sin(p, fz, fz0p, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -252,7 +289,13 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     """
     if fz <= 0.0:
         return 0.0, 0.0, 0.0
-    fz = min(fz, p[P.FZMAX])
+    return mf52_forces_at(p, load_terms(p, fz), kappa, alpha, gamma, mu_scale)
+
+
+@njit(cache=True, error_model="numpy")
+def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale):
+    """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit."""
+    fz = lt[L_FZ]
     kappa = _clip(kappa, p[P.KPUMIN], p[P.KPUMAX])
     alpha = _clip(alpha, p[P.ALPMIN], p[P.ALPMAX])
     gamma = _clip(gamma, p[P.CAMMIN], p[P.CAMMAX])
@@ -261,7 +304,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     lmuy = p[P.LMUY] * mu
     fz0 = p[P.FNOMIN]
     r0 = p[P.UNLOADED_RADIUS]
-    fz0p, dfz = _load(p, fz)
+    fz0p, dfz = lt[L_FZ0P], lt[L_DFZ]
     gx = gamma * p[P.LGAX]
     gy = gamma * p[P.LGAY]
     gz = gamma * p[P.LGAZ]
@@ -279,7 +322,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     if mf6:
         mux *= px_mu
     dx = mux * fz
-    kxk = _kxk(p, fz, dfz)
+    kxk = lt[L_KXK]
     bx = kxk / (cx * dx + _EPS * _sign1(dx))
     shx = (p[P.PHX1] + p[P.PHX2] * dfz) * p[P.LHX]
     svx = fz * (p[P.PVX1] + p[P.PVX2] * dfz) * p[P.LVX] * lmux_v
@@ -294,7 +337,8 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     if mf6:
         muy *= py_mu
     dy = muy * fz
-    kya = _kya(p, fz, fz0p, gy)
+    # MF 5.2's sin factor does not depend on the camber: the load's (MF 6's does)
+    kya = _kya(p, fz, fz0p, gy) if mf6 else _kya_s(p, fz0p, gy, lt[L_KYSIN])
     by = kya / (cy * dy + _EPS * _sign1(dy))
     if mf6:
         svyg = fz * (p[P.PVY3] + p[P.PVY4] * dfz) * gy * p[P.LKYC] * lmuy_v
@@ -377,7 +421,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     if mf6:
         # Mz' = -t Fy' with Fy' = Gyk Fy0 at zero camber (MF 6: camber acts on Mz through Mzr)
         dy0 = (p[P.PDY1] + p[P.PDY2] * dfz) * lmuy * py_mu * fz
-        by0 = _kya(p, fz, fz0p, 0.0) / (cy * dy0 + _EPS * _sign1(dy0))
+        by0 = _kya_s(p, fz0p, 0.0, lt[L_KYSIN]) / (cy * dy0 + _EPS * _sign1(dy0))
         ay0 = alpha + (p[P.PHY1] + p[P.PHY2] * dfz) * p[P.LHY]
         ey0 = min((p[P.PEY1] + p[P.PEY2] * dfz) * (1.0 - p[P.PEY3] * _sign1(ay0)) * p[P.LEY], 1.0)
         fy0_g0 = _magic(by0, cy, dy0, ey0, ay0) + fz * (p[P.PVY1] + p[P.PVY2] * dfz) * p[P.LVY] * lmuy_v
@@ -401,6 +445,15 @@ def mf52_forces_on(p, side, fz, kappa, alpha, gamma, mu_scale):
         fx, fy, mz = mf52_forces(p, fz, kappa, -alpha, -gamma, mu_scale)
         return fx, -fy, -mz
     return mf52_forces(p, fz, kappa, alpha, gamma, mu_scale)
+
+
+@njit(cache=True, error_model="numpy")
+def mf52_forces_on_at(p, side, lt, kappa, alpha, gamma, mu_scale):
+    """`mf52_forces_on` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit."""
+    if side * p[SIDE] < 0.0:
+        fx, fy, mz = mf52_forces_at(p, lt, kappa, -alpha, -gamma, mu_scale)
+        return fx, -fy, -mz
+    return mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale)
 
 
 @njit(cache=True, error_model="numpy")
@@ -436,6 +489,18 @@ def cornering_stiffness(p, fz):
 
 
 @njit(cache=True, error_model="numpy")
+def cornering_stiffness_at(p, lt):
+    """`cornering_stiffness` at the load of ``lt`` (`load_terms`), bit for bit."""
+    return _kya_s(p, lt[L_FZ0P], 0.0, lt[L_KYSIN])
+
+
+@njit(cache=True, error_model="numpy")
+def longitudinal_stiffness_at(lt):
+    """`longitudinal_stiffness` at the load of ``lt`` (`load_terms`), bit for bit."""
+    return lt[L_KXK]
+
+
+@njit(cache=True, error_model="numpy")
 def longitudinal_stiffness(p, fz):
     """Kxk = dFx/dkappa at kappa = -SHx, alpha = 0, N: Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz) LKX."""
     if fz <= 0.0:
@@ -461,8 +526,13 @@ def relaxation_lengths(p, fz):
     """
     if fz <= 0.0:
         return 0.0, 0.0
-    fz = min(fz, p[P.FZMAX])
-    fz0p, dfz = _load(p, fz)
+    return relaxation_lengths_at(p, load_terms(p, fz))
+
+
+@njit(cache=True, error_model="numpy")
+def relaxation_lengths_at(p, lt):
+    """`relaxation_lengths` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit."""
+    fz, fz0p, dfz = lt[L_FZ], lt[L_FZ0P], lt[L_DFZ]
     r0 = p[P.UNLOADED_RADIUS]
     if p[P.PTX1] != 0.0:
         s_k = ((p[P.PTX1] + p[P.PTX2] * dfz) * math.exp(-p[P.PTX3] * dfz) * r0 * (fz / p[P.FNOMIN])
@@ -471,7 +541,7 @@ def relaxation_lengths(p, fz):
         c_x = p[P.LONGITUDINAL_STIFFNESS] * (1.0 + p[P.PCFX1] * dfz + p[P.PCFX2] * dfz * dfz)
         if _mf6(p):
             c_x *= 1.0 + p[P.PCFX3] * _dpi(p)
-        s_k = abs(_kxk(p, fz, dfz)) / max(c_x, _TINY) * p[P.LSGKP]
+        s_k = abs(lt[L_KXK]) / max(c_x, _TINY) * p[P.LSGKP]
     if p[P.PTY1] != 0.0:
         s_a = (p[P.PTY1] * math.sin(2.0 * math.atan(fz / (p[P.PTY2] * fz0p))) * r0 * p[P.LFZO]
                * p[P.LSGAL])
@@ -479,7 +549,7 @@ def relaxation_lengths(p, fz):
         c_y = p[P.LATERAL_STIFFNESS] * (1.0 + p[P.PCFY1] * dfz + p[P.PCFY2] * dfz * dfz)
         if _mf6(p):
             c_y *= 1.0 + p[P.PCFY3] * _dpi(p)
-        s_a = abs(_kya(p, fz, fz0p, 0.0)) / max(c_y, _TINY) * p[P.LSGAL]
+        s_a = abs(_kya_s(p, fz0p, 0.0, lt[L_KYSIN])) / max(c_y, _TINY) * p[P.LSGAL]
     return s_k, s_a
 
 
