@@ -609,3 +609,85 @@ def test_a_right_hand_file_is_mirrored_on_the_left(tmp_path):
         assert np.array_equal(a, b)
     for a, b in zip(right.forces(*args, side="left"), left.forces(*args, side="right"), strict=True):
         assert np.array_equal(a, b)
+
+
+# --- the step loop's shared load terms and exact identities (issue 11) ---
+
+def _grid(tire, n=400, seed=11):
+    """Loads, slips and cambers across the file's ranges (both signs, the sliding region included)."""
+    rng = np.random.default_rng(seed)
+    fz0 = float(tire.coefficients["FNOMIN"])
+    return (rng.uniform(0.05, 2.0, n) * fz0, rng.uniform(-0.6, 0.6, n), rng.uniform(-0.25, 0.25, n),
+            rng.uniform(-0.08, 0.08, n))
+
+
+def _mf6_off_nominal() -> MagicFormula:
+    """The default tire as an MF 6.2 file off its nominal pressure, every MF 6 term non-zero."""
+    c = dict(TIRES["default"].coefficients)
+    c.update(FITTYP=62.0, INFLPRES=1.1 * c["NOMPRES"], PPX1=-0.3, PPX2=0.1, PPX3=-0.1, PPX4=0.05, PPY1=0.2,
+             PPY2=0.3, PPY3=-0.05, PPY4=0.02, PPY5=0.1, PPZ1=0.1, PPZ2=0.05, PKY5=0.5, PKY6=-0.9, PKY7=-0.23,
+             PEY5=0.1, RBX3=1.0, RBY4=1.0, QDZ10=0.01, QDZ11=0.01, QSY7=0.9, QSY8=0.1, PFZ1=0.5, PCFX3=0.1,
+             PCFY3=0.1)
+    return MagicFormula(coefficients=c, source="MF 6.2 off nominal")
+
+
+@pytest.mark.parametrize("name", [*NAMES, "mf6"])
+def test_load_terms_kernels_are_their_plain_forms_bit_for_bit(name):
+    """The `*_at` kernels on `mf52.load_terms` give exactly the bits of the kernels that compute the
+    load's terms themselves, MF 6 included: the step loop computes them once per wheel."""
+    from vsvd_mj.tire import mf52
+
+    t = _mf6_off_nominal() if name == "mf6" else TIRES[name]
+    p = t.params
+    fz, kappa, alpha, gamma = _grid(t)
+    for i in range(fz.size):
+        lt = mf52.load_terms(p, fz[i])
+        for side in (LEFT, RIGHT):
+            assert mf52.mf52_forces_on_at(p, side, lt, kappa[i], alpha[i], gamma[i], 0.9, math.nan) == \
+                mf52.mf52_forces_on(p, side, fz[i], kappa[i], alpha[i], gamma[i], 0.9)
+        assert mf52.relaxation_lengths_at(p, lt) == relaxation_lengths(p, fz[i])
+        assert mf52.cornering_stiffness_at(p, lt) == cornering_stiffness(p, fz[i])
+        assert mf52.longitudinal_stiffness_at(lt) == longitudinal_stiffness(p, fz[i])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_cos_alpha_from_its_tangent_is_roundoff(name):
+    """Given tan(alpha), the kernel takes cos(alpha) = 1 / sqrt(1 + tan^2 alpha) (exact in arithmetic):
+    the forces agree with the cos(alpha) ones within 1e-12 of Fz, and exactly where the angle is
+    clipped to the file's range (there the tangent is not the clipped angle's: cos of it is used)."""
+    from vsvd_mj.tire import mf52
+
+    t = TIRES[name]
+    p = t.params
+    fz, kappa, alpha, gamma = _grid(t)
+    worst = 0.0
+    for i in range(fz.size):
+        lt = mf52.load_terms(p, fz[i])
+        a = np.array(mf52.mf52_forces_on_at(p, RIGHT, lt, kappa[i], alpha[i], gamma[i], 1.0, math.tan(alpha[i])))
+        b = np.array(mf52.mf52_forces_on_at(p, RIGHT, lt, kappa[i], alpha[i], gamma[i], 1.0, math.nan))
+        worst = max(worst, float(np.max(np.abs(a - b))) / fz[i])
+    assert worst < 1e-12
+    big = float(p[P.ALPMAX]) + 0.2  # clipped: the same bits
+    lt = mf52.load_terms(p, fz[0])
+    assert mf52.mf52_forces_at(p, lt, 0.05, big, 0.0, 1.0, math.tan(big)) == \
+        mf52.mf52_forces_at(p, lt, 0.05, big, 0.0, 1.0, math.nan)
+
+
+def test_rvy5_two_identity_is_roundoff():
+    """With RVY5 = 2 (the default tire's), SVyk's sin(2 atan x) is evaluated as 2x / (1 + x^2): the
+    forces agree within 1e-12 of Fz with the same tire whose RVY5 is the next float above 2 (the
+    libm composition sin(RVY5 atan x)), whose own difference from RVY5 = 2 is 4e-16 relative."""
+    t = TIRES["default"]
+    assert t.coefficients["RVY5"] == 2.0
+    c = dict(t.coefficients)
+    c["RVY5"] = float(np.nextafter(2.0, 3.0))
+    t_libm = MagicFormula(coefficients=c, source="RVY5 just above 2")
+    fz, kappa, alpha, gamma = _grid(t)
+    worst = 0.0
+    for i in range(fz.size):
+        a = np.array(mf52_forces(t.params, fz[i], kappa[i], alpha[i], gamma[i], 1.0))
+        b = np.array(mf52_forces(t_libm.params, fz[i], kappa[i], alpha[i], gamma[i], 1.0))
+        worst = max(worst, float(np.max(np.abs(a - b))) / fz[i])
+    assert worst < 1e-12
+    # and the identity is not a no-op: some combined-slip shift is there to compute
+    assert t.coefficients["RVY1"] != 0.0

@@ -213,7 +213,8 @@ def _time_mf(n, p, out, gamma, mu):
     for _ in range(n):
         for k in range(4):
             lt = load_terms(p, out[k, FZ])
-            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, out[k, KAPPA], out[k, ALPHA], gamma[k], mu[k])
+            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, out[k, KAPPA], out[k, ALPHA], gamma[k], mu[k],
+                                           math.tan(out[k, ALPHA]))
             acc += fx + fy + mz
     return acc
 

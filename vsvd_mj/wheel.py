@@ -216,18 +216,19 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         state[k, 0] = u
         state[k, 1] = v
         kappa = u / s_k
-        alpha = math.atan(v / s_a)
+        tan_alpha = v / s_a
+        alpha = math.atan(tan_alpha)
 
         fx = 0.0
         fy = 0.0
         mz = 0.0
         if fz > 0.0:
-            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, kappa, alpha, gamma, mu[k])
+            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, kappa, alpha, gamma, mu[k], tan_alpha)
             if avx < vxlow:
                 w = 0.5 * (1.0 + math.cos(math.pi * avx / vxlow))
                 # the file's offsets at zero slip (conicity, ply-steer, rolling effects) need a
                 # rolling tire: fade them out towards standstill, or a parked car creeps sideways
-                fx0, fy0, mz0 = mf52_forces_on_at(p, CORNER_SIDE[k], lt, 0.0, 0.0, gamma, mu[k])
+                fx0, fy0, mz0 = mf52_forces_on_at(p, CORNER_SIDE[k], lt, 0.0, 0.0, gamma, mu[k], 0.0)
                 fx -= w * fx0
                 fy -= w * fy0
                 mz -= w * mz0

@@ -289,13 +289,17 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     """
     if fz <= 0.0:
         return 0.0, 0.0, 0.0
-    return mf52_forces_at(p, load_terms(p, fz), kappa, alpha, gamma, mu_scale)
+    return mf52_forces_at(p, load_terms(p, fz), kappa, alpha, gamma, mu_scale, math.nan)
 
 
 @njit(cache=True, error_model="numpy")
-def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale):
-    """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit."""
+def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
+    """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit with
+    ``tan_alpha`` NaN. A caller that has tan(alpha) (`vsvd_mj.wheel`: alpha = atan(v / sigma_alpha))
+    passes it, and cos(alpha) is then 1 / sqrt(1 + tan^2 alpha), the same in exact arithmetic,
+    within round-off in floating point (`tests/test_tire.py`), one libm call fewer."""
     fz = lt[L_FZ]
+    alpha_in = alpha
     kappa = _clip(kappa, p[P.KPUMIN], p[P.KPUMAX])
     alpha = _clip(alpha, p[P.ALPMIN], p[P.ALPMAX])
     gamma = _clip(gamma, p[P.CAMMIN], p[P.CAMMAX])
@@ -370,7 +374,11 @@ def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale):
     # --- combined slip: Fy = Gyk Fy0 + SVyk (4.E58-4.E67) ---
     dvyk = (muy * fz * (p[P.RVY1] + p[P.RVY2] * dfz + p[P.RVY3] * gamma)
             * _cos_atan(p[P.RVY4] * alpha))
-    svyk = dvyk * math.sin(p[P.RVY5] * math.atan(p[P.RVY6] * kappa)) * p[P.LVYKA]
+    x = p[P.RVY6] * kappa
+    # sin(2 atan x) = 2 x / (1 + x^2) exactly in arithmetic (within round-off in floating point,
+    # `tests/test_tire.py`); RVY5 = 2 is common (TNO's and MFeval's files), and it spares two libm calls
+    sk = 2.0 * x / (1.0 + x * x) if p[P.RVY5] == 2.0 else math.sin(p[P.RVY5] * math.atan(x))
+    svyk = dvyk * sk * p[P.LVYKA]
     shyk = p[P.RHY1] + p[P.RHY2] * dfz
     eyk = min(p[P.REY1] + p[P.REY2] * dfz, 1.0)
     cyk = p[P.RCY1]
@@ -401,7 +409,8 @@ def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale):
     et = min((p[P.QEZ1] + p[P.QEZ2] * dfz + p[P.QEZ3] * dfz * dfz)
              * (1.0 + (p[P.QEZ4] + p[P.QEZ5] * gz) * (2.0 / math.pi) * math.atan(bt * ct * a_t)), 1.0)
     br = p[P.QBZ9] * p[P.LKY] / lmuy_d + p[P.QBZ10] * by * cy
-    cos_a = math.cos(alpha)  # cos(alpha') = V_cx / V_c for forward rolling
+    # cos(alpha') = V_cx / V_c for forward rolling
+    cos_a = _cos_atan(tan_alpha) if (tan_alpha == tan_alpha and alpha == alpha_in) else math.cos(alpha)
     if mf6:
         dr = (fz * r0 * ((p[P.QDZ6] + p[P.QDZ7] * dfz) * p[P.LRES]
                          + ((p[P.QDZ8] + p[P.QDZ9] * dfz) * (1.0 + p[P.PPZ2] * dpi)
@@ -448,12 +457,13 @@ def mf52_forces_on(p, side, fz, kappa, alpha, gamma, mu_scale):
 
 
 @njit(cache=True, error_model="numpy")
-def mf52_forces_on_at(p, side, lt, kappa, alpha, gamma, mu_scale):
-    """`mf52_forces_on` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit."""
+def mf52_forces_on_at(p, side, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
+    """`mf52_forces_on` at the load of ``lt`` (`load_terms` of a load Fz > 0), with
+    `mf52_forces_at`'s ``tan_alpha`` (NaN: bit for bit `mf52_forces_on`)."""
     if side * p[SIDE] < 0.0:
-        fx, fy, mz = mf52_forces_at(p, lt, kappa, -alpha, -gamma, mu_scale)
+        fx, fy, mz = mf52_forces_at(p, lt, kappa, -alpha, -gamma, mu_scale, -tan_alpha)
         return fx, -fy, -mz
-    return mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale)
+    return mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale, tan_alpha)
 
 
 @njit(cache=True, error_model="numpy")
