@@ -18,7 +18,11 @@ Measured in one process (`measure`), on the paper scenario's car:
   which a loaded machine distorts far less than wall time);
 - ``load_average`` at the start and the end (the machine may be shared: compare ratios);
 - with ``--gym``: the Gymnasium environment's steps per second, single and vectorised
-  (`vsvd_mj.gym.bench`).
+  (`vsvd_mj.gym.bench`);
+- ``ratio_of_minima``: each variant's fastest repeat over the bare loop's fastest.
+
+With ``--phases``, instead: where one step's time goes (`phases`), each phase of `loop.advance`
+timed alone in a compiled loop at one state of the paper car, against `mj_step1` + `mj_step2`.
 
 The peer (`--peer commonroad`, the optional extra ``[peers]``): the CommonRoad multi-body model
 (vehicle 2, BMW 320i; Althoff & Würsching 2020) on a 0.02 rad road-wheel step at 0.5 s from
@@ -141,6 +145,10 @@ def measure(repeats: int = 5, cold_repeats: int = 3, cold: bool = True) -> dict:
         "ratio": {n: statistics.median([a / b for a, b in zip(v, bare, strict=True)]) for n, v in loop.items()},
         "ratio_range": {n: [min(a / b for a, b in zip(v, bare, strict=True)),
                             max(a / b for a, b in zip(v, bare, strict=True))] for n, v in loop.items()},
+        # each loop's fastest repeat over the bare loop's fastest: the uncontended costs' ratio, which
+        # a loaded machine distorts least (a run of ~40 ms is preempted more often than the ~27 ms
+        # bare loop, so under load the median of the ratios reads high)
+        "ratio_of_minima": {n: min(v) / min(bare) for n, v in loop.items()},
         "paper_run_s": statistics.median(paper),
     }
     if cold:
@@ -185,29 +193,31 @@ def _met(out: dict) -> dict:
 
 # ---- where a step's time goes ------------------------------------------------------------------
 # Each phase of the compiled step (`loop.advance`) timed alone: a compiled loop of PHASE_CALLS calls
-# at one state of the paper car in its turn, MuJoCo's state and every buffer the phase writes
-# restored before each repeat, the repeats of all phases interleaved (a burst of load from
-# elsewhere hits every phase alike), minimum and median kept.
+# (compiled as advance is, without numba's reference counting) at one state of the paper car in its
+# turn, MuJoCo's state and every buffer the phase writes restored before each repeat, the repeats of
+# all phases interleaved (a burst of load from elsewhere hits every phase alike), minimum and median
+# kept. PHASE_CALLS is small so that a repeat (about 1.5 ms) often runs without being preempted on a
+# shared machine: the minima are then the phases' own costs.
 
-PHASE_CALLS = 1000
+PHASE_CALLS = 200
 PHASE_T = 3.0
 """Simulated time of the state the phases are timed at, s (the car steady in its turn)."""
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_step12(n, f1, f2, m_addr, d_addr):
     for _ in range(n):
         _call_model_data(f1, m_addr, d_addr)
         _call_model_data(f2, m_addr, d_addr)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_tires(n, args):
     for _ in range(n):
         tire_step(*args)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_mf(n, p, out, gamma, mu):
     acc = 0.0
     for _ in range(n):
@@ -219,7 +229,7 @@ def _time_mf(n, p, out, gamma, mu):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_load_terms(n, p, out):
     acc = 0.0
     for _ in range(n):
@@ -228,7 +238,7 @@ def _time_load_terms(n, p, out):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_contact(n, xpos, xmat, cvel, subtree_com, rootid, wheel_body, hub_body, road_p, road_h):
     acc = 0.0
     for _ in range(n):
@@ -238,7 +248,7 @@ def _time_contact(n, xpos, xmat, cvel, subtree_com, rootid, wheel_body, hub_body
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_load(n, p, out):
     acc = 0.0
     for _ in range(n):
@@ -248,7 +258,7 @@ def _time_load(n, p, out):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_struts(n, kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping,
                  qfrc_applied, k2_jnt, k2_dof, k2_qpos, dt, scratch):
     for _ in range(n):
@@ -256,7 +266,7 @@ def _time_struts(n, kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, q
                      qfrc_applied, k2_jnt, k2_dof, k2_qpos, dt, scratch)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _time_aero_drive(n, aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied, qfrc_applied,
                      spin_dof, drive):
     for _ in range(n):
@@ -269,7 +279,7 @@ def _time_advance(f1, f2, m_addr, d_addr, n, tail):
     return advance(f1, f2, m_addr, d_addr, 0, n, *tail)
 
 
-def phases(repeats: int = 30, t: float = PHASE_T) -> dict:
+def phases(repeats: int = 100, t: float = PHASE_T) -> dict:
     """Per-phase cost of one 1 ms step of the paper car (uncontrolled, at PHASE_T into its turn), us.
 
     Returns {phase: {"min_us", "median_us"}} per step (four corners where a phase is per corner),
@@ -336,7 +346,6 @@ def phases(repeats: int = 30, t: float = PHASE_T) -> dict:
                                                                                d.qfrc_applied, spin_dof, drive),
         "whole compiled step (loop.advance, a row every 10 steps)": lambda: _time_advance(f1, f2, m_addr, d_addr, n,
                                                                                           tail_rec),
-        "the run's path (CarRun: closed_loop, no controller)": lambda: run._advance_compiled([], n),
     }
     times = {k: [] for k in jobs}
     for job in jobs.values():  # compile / load, once
@@ -451,7 +460,7 @@ def peer(repeats: int = 3) -> dict:
 # ---- the command ---------------------------------------------------------------------------------
 
 def main(repeats: int = 5, json_path: str | None = None, peer_name: str | None = None, cold: bool = True,
-         cold_repeats: int = 3, gym: bool = False) -> int:
+         cold_repeats: int = 3, gym: bool = False, phases_only: bool = False) -> int:
     if peer_name is not None and not peer_available():
         print(f"vsvd-mj: error: --peer {peer_name} needs the CommonRoad vehicle models: "
               f"pip install -e '.[peers]' (commonroad-vehicle-models)", file=sys.stderr)
@@ -462,6 +471,15 @@ def main(repeats: int = 5, json_path: str | None = None, peer_name: str | None =
         except ModuleNotFoundError as e:
             print(f"vsvd-mj: error: --gym: {e}", file=sys.stderr)
             return 2
+    if phases_only:  # where a step's time goes (`phases`), instead of the whole-run measurement
+        ph = phases()
+        print(phases_report(ph))
+        if json_path:
+            from .output import write_text_atomic
+
+            write_text_atomic(Path(json_path), json.dumps(_plain(ph), indent=2) + "\n")
+            print(f"-> {json_path}")
+        return 0
     r = measure(repeats=repeats, cold_repeats=cold_repeats, cold=cold)
     if peer_name is not None:
         r["peer"] = peer()
@@ -472,7 +490,8 @@ def main(repeats: int = 5, json_path: str | None = None, peer_name: str | None =
     print(f"  bare mj_step loop       {r['bare_step_us']:7.2f} us")
     for n in VARIANTS:
         lo, hi = r["ratio_range"][n]
-        print(f"  {n:22s}  {r['loop_step_us'][n]:7.2f} us   {r['ratio'][n]:.2f} x bare ({lo:.2f}-{hi:.2f})")
+        print(f"  {n:22s}  {r['loop_step_us'][n]:7.2f} us   {r['ratio'][n]:.2f} x bare ({lo:.2f}-{hi:.2f}; "
+              f"fastest over fastest {r['ratio_of_minima'][n]:.2f})")
     print(f"  paper scenario, all variants, warm: {r['paper_run_s']:.3f} s")
     if cold:
         print(f"  fresh `python -c 'import mujoco, numpy'`: {r['import_baseline_s']:.2f} s; fresh `vsvd-mj run` "
@@ -514,4 +533,4 @@ def _plain(x):
     return x
 
 
-__all__ = ["TARGETS", "commonroad_step_steer", "main", "measure", "peer", "peer_available"]
+__all__ = ["TARGETS", "commonroad_step_steer", "main", "measure", "peer", "peer_available", "phases", "phases_report"]

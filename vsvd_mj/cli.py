@@ -328,7 +328,7 @@ def cmd_bench(args) -> int:
         if not lo <= value <= hi:
             raise VsvdInputError(f"{value!r} is out of range; allowed a whole number in [{lo}, {hi}]", key=key)
     return bench_main(repeats=args.repeats, json_path=args.json, peer_name=args.peer, cold=not args.no_cold,
-                      cold_repeats=args.cold_repeats, gym=args.gym)
+                      cold_repeats=args.cold_repeats, gym=args.gym, phases_only=args.phases)
 
 
 # ---- vsvd-mj tune (issue 18: the Gymnasium environment, CMA-ES) ----------------------------------
@@ -609,6 +609,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--gym", action="store_true",
                    help="also the Gymnasium environment's steps per second, single and vectorised (needs the [rl] "
                         "extra)")
+    b.add_argument("--phases", action="store_true",
+                   help="instead: where one physics step's time goes, each phase of the compiled step timed alone "
+                        "(tires, Magic Formula, contact, struts, ...) against mj_step1 + mj_step2")
     b.add_argument("--sweep", action="store_true",
                    help="instead: sweep throughput, cases/s on 2 LocalCluster workers against 1 (24 short cases)")
     b.set_defaults(func=cmd_bench)
