@@ -15,7 +15,7 @@ from vsvd_mj.scenario import Variant
 from vsvd_mj.sim import CarRun
 from vsvd_mj.statics import static_corners
 from vsvd_mj.steering import Table
-from vsvd_mj.wheel import ALPHA, FY, FZ, GAMMA, KAPPA, VCY, tire_step
+from vsvd_mj.wheel import ALPHA, FY, FZ, GAMMA, KAPPA, VCY, add_force_at, dof_chains, tire_step
 
 from .conftest import scenario
 from .golden.regenerate import single_threaded_blas
@@ -76,7 +76,7 @@ def _one_tire_step(roll_rate: float):
     tire_step(t.params, t.unloaded_radius, t.vertical_stiffness, t.vertical_damping, t.vxlow, 1e-3,
               np.ones(4), d.xpos, d.xmat, d.xipos, d.cvel, d.subtree_com, m.body_rootid.astype(np.int64),
               idx.wheel_body, idx.hub_body, idx.spin_dof, m.body_inertia[idx.wheel_body, 1], np.zeros(4), True,
-              d.xfrc_applied, d.qfrc_applied, slip, out, *run.road.kernel_arrays())
+              d.xfrc_applied, d.qfrc_applied, slip, out, *run.road.kernel_arrays(), d.cdof, *run._tire_chains())
     return run, out
 
 
@@ -92,6 +92,35 @@ def test_pure_body_roll_makes_no_lateral_slip_or_force():
     for k, side in enumerate(("left", "right", "left", "right")):
         fy0 = run.tire.forces(out[k, FZ], out[k, KAPPA], 0.0, out[k, GAMMA], side=side)[1]
         assert out[k, FY] == pytest.approx(float(fy0), rel=0.0, abs=1e-9)
+
+
+def test_tire_forces_as_generalized_forces_are_mujocos_own():
+    """The tire kernel writes each wheel's force at its contact point and its couples straight into
+    qfrc_applied over the wheel's dof chain (`wheel.add_force_at`); MuJoCo's `mj_applyFT` of the
+    same force, point and couple on the wheel body gives the same generalized forces on every dof
+    (to 1e-12 of their largest) and nothing on the dofs outside the chain, on a car in a turn
+    (steered front wheels, body rolled)."""
+    sc = scenario(speed=80 / 3.6)
+    run = CarRun(sc, sc.variants[0])
+    m, d, idx = run.model, run.data, run.idx
+    d.qpos[idx.free_qpos + 3:idx.free_qpos + 7] = [np.cos(0.02), np.sin(0.02), 0.0, 0.0]  # rolled 0.04 rad
+    d.qvel[idx.free_dof + 3:idx.free_dof + 6] = [0.3, -0.1, 0.25]
+    d.ctrl[:] = 0.05
+    d.qpos[m.jnt_qposadr[m.actuator_trnid[:, 0]]] = 0.05  # the steer joints at the servo's angle
+    mujoco.mj_forward(m, d)
+    chain, _ = dof_chains(m, idx.wheel_body)
+    rng = np.random.default_rng(3)
+    for k, b in enumerate(idx.wheel_body):
+        p = d.xpos[b] + rng.normal(0.0, 0.2, 3)
+        f, c = rng.normal(0.0, 3000.0, 3), rng.normal(0.0, 100.0, 3)
+        ours = np.zeros(m.nv)
+        o = p - d.subtree_com[m.body_rootid[b]]
+        add_force_at(ours, d.cdof, chain[k], *o, *f, *c)
+        theirs = np.zeros(m.nv)
+        mujoco.mj_applyFT(m, d, f, c, p, b, theirs)
+        assert np.max(np.abs(ours - theirs)) <= 1e-12 * np.max(np.abs(theirs))
+        outside = np.setdiff1d(np.arange(m.nv), chain[k][chain[k] >= 0])
+        assert np.all(ours[outside] == 0.0) and np.all(theirs[outside] == 0.0)
 
 
 # --- 4. rolling resistance and aerodynamic drag --------------------------------------------------

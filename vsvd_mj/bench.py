@@ -303,13 +303,14 @@ def phases(repeats: int = 100, t: float = PHASE_T) -> dict:
     mujoco.mj_getState(m, d, state, spec)
     f1, f2, m_addr, d_addr = r.head
     tail = r.tail
-    tire_args = tail[3:28]
-    aero_args = tail[28:30]
+    nt = 28  # tire_step's arguments, then aero_step's 2, the strut phase's 14, the recording's 12, drive
+    tire_args = tail[3:3 + nt]
+    aero_args = tail[3 + nt:5 + nt]
     (kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping, k2_jnt, k2_dof, k2_qpos,
-     scratch) = tail[30:44]
+     scratch) = tail[5 + nt:19 + nt]
     drive = tail[-1]
     (p, _r0, _kt, _ct, _vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid, wheel_body, hub_body, spin_dof,
-     _inertia, _brake, _mode, _xfrc, _qfrc, slip, out, road_p, road_h) = tire_args
+     _inertia, _brake, _mode, _xfrc, _qfrc, slip, out, road_p, road_h, _cdof, _chain, _dofs) = tire_args
     # what the phases write, restored before each repeat (with MuJoCo's state and a mj_forward)
     saved = [(a, a.copy()) for a in (jnt_stiffness, qpos_spring, dof_damping, i_eff, regime, scratch, slip, out,
                                      r.rows, r.xpos_rec, r.xquat_rec, r.status)]
@@ -323,7 +324,7 @@ def phases(repeats: int = 100, t: float = PHASE_T) -> dict:
         mujoco.mj_forward(m, d)
 
     n = PHASE_CALLS
-    tail_rec = (*tail[:44], 10, *tail[45:])  # advance's recording as in a run: a row every 10 steps
+    tail_rec = (*tail[:19 + nt], 10, *tail[20 + nt:])  # advance's recording as in a run: a row every 10 steps
 
     def bare():
         for _ in range(n):

@@ -253,7 +253,7 @@ def _finite(a):
 def advance(f1, f2, m_addr, d_addr, i0, n, delta, ctrl, steer_act,
             p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
             wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode, xfrc_applied, qfrc_applied,
-            slip, out, road_p, road_h,
+            slip, out, road_p, road_h, cdof, tire_chain, tire_dofs,
             aero, chassis_body,
             kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping,
             k2_jnt, k2_dof, k2_qpos, scratch,
@@ -277,8 +277,10 @@ def advance(f1, f2, m_addr, d_addr, i0, n, delta, ctrl, steer_act,
         _call_model_data(f1, m_addr, d_addr)
         tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
                   wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode, xfrc_applied,
-                  qfrc_applied, slip, out, road_p, road_h)
-        aero_step(aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied)
+                  qfrc_applied, slip, out, road_p, road_h, cdof, tire_chain, tire_dofs)
+        if aero[0] != 0.0 or aero[1] != 0.0 or aero[2] != 0.0:
+            # air off (`aero_gains(on=False)`): nothing to write, xfrc_applied of the body stays zero
+            aero_step(aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied)
         apply_drive(qfrc_applied, spin_dof, drive_torque)
         _call_model_data(f2, m_addr, d_addr)
         if (i + 1) % n_out == 0:

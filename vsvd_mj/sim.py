@@ -61,7 +61,7 @@ from .scenario import Scenario, Variant
 from .statics import static_corners
 from .strut import StrutModel, StrutState
 from .tire import MagicFormula
-from .wheel import OMEGA, new_state, tire_step
+from .wheel import OMEGA, dof_chains, new_state, tire_step
 
 PHASES = ("control", "steer", "strut", "step1", "tires", "step2", "record")
 
@@ -353,7 +353,8 @@ class CarRun:
                      dt, np.asarray(sc.mu, dtype=float), d.xpos, d.xmat, d.xipos, d.cvel, d.subtree_com,
                      m.body_rootid.astype(np.int64), idx.wheel_body, idx.hub_body, idx.spin_dof,
                      m.body_inertia[idx.wheel_body, 1] + m.dof_armature[idx.spin_dof], brake,
-                     sc.brake_mode == "torque", d.xfrc_applied, d.qfrc_applied, slip, out, *self.road.kernel_arrays())
+                     sc.brake_mode == "torque", d.xfrc_applied, d.qfrc_applied, slip, out, *self.road.kernel_arrays(),
+                     d.cdof, *self._tire_chains())
         aero_args = (aero_gains(sc.vehicle, sc.aero), idx.chassis)
         st = self.strut
         strut_args = (st.kind, st.p, st.i_eff, st.i_cmd, st.regime, d.qvel, d.qpos, m.jnt_stiffness, m.qpos_spring,
@@ -382,6 +383,12 @@ class CarRun:
                        cmds=np.zeros((len(self.controllers), N_CMD)), drive=drive, chan=np.zeros(4),
                        limits=np.array([v.steer_max, v.drive_torque_max, v.drive_power_max]))
         self._warnings = []
+
+    def _tire_chains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The wheels' dof chains and the dofs of qfrc_applied the tire kernel owns (`wheel.dof_chains`):
+        all the chains' but the struts' k2 dofs, which the strut phase sets before mj_step1."""
+        chain, dofs = dof_chains(self.model, self.idx.wheel_body)
+        return chain, dofs[~np.isin(dofs, self.idx.k2_dof)]
 
     @property
     def running(self) -> bool:

@@ -38,8 +38,10 @@ For each wheel, from MuJoCo's current positions and velocities (after `mj_step1`
    as the paper does.
 Below VXLOW the tread deflections are bounded by their sliding values and the forces by the
 peak friction, so a car braked to a stop neither creeps back nor grips beyond mu Fz.
-The kernel writes `xfrc_applied` of the wheel and hub bodies and `qfrc_applied` of the spin dofs
-(zeroing them first) and one row of outputs per corner.
+The kernel writes the wheels' forces as generalized forces into `qfrc_applied` of the dofs each
+wheel moves with (`add_force_at`: what MuJoCo would make of them in `xfrc_applied`, without its
+dense Jacobians), the ideal brakes' into `xfrc_applied` of the hubs (zeroing both first), and one
+row of outputs per corner.
 """
 
 from __future__ import annotations
@@ -113,7 +115,8 @@ def _disc_contact(ax, ay, az, h, nx, ny, nz):
     """
     sg = ax * nx + ay * ny + az * nz
     cosg = math.sqrt(max(1.0 - sg * sg, 1e-12))
-    return sg, cosg, h / cosg, -(nx - sg * ax) / cosg, -(ny - sg * ay) / cosg, -(nz - sg * az) / cosg
+    inv = 1.0 / cosg  # one division for four (round-off: issue 11)
+    return sg, cosg, h * inv, -(nx - sg * ax) * inv, -(ny - sg * ay) * inv, -(nz - sg * az) * inv
 
 
 @njit(cache=True)
@@ -146,10 +149,10 @@ def contact(xpos, xmat, cvel, subtree_com, rootid, wheel, hub, road_p, road_h):
     sg, _, r, dx, dy, dz = _disc_contact(ax, ay, az, h, nx, ny, nz)
     gamma = math.asin(min(max(sg, -1.0), 1.0))
     hx, hy, hz = _cross(ax, ay, az, nx, ny, nz)
-    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-    hx /= hn
-    hy /= hn
-    hz /= hn
+    inv_hn = 1.0 / math.sqrt(hx * hx + hy * hy + hz * hz)
+    hx *= inv_hn
+    hy *= inv_hn
+    hz *= inv_hn
     lx, ly, lz = _cross(nx, ny, nz, hx, hy, hz)
     px, py, pz = cx + r * dx, cy + r * dy, cz + r * dz
     vcx_, vcy_, vcz_ = point_velocity(cvel, subtree_com, rootid, hub, cx, cy, cz)
@@ -158,17 +161,60 @@ def contact(xpos, xmat, cvel, subtree_com, rootid, wheel, hub, road_p, road_h):
     return px, py, pz, hx, hy, hz, lx, ly, lz, nx, ny, nz, ax, ay, az, gamma, r, vn, vpx, vpy, vpz
 
 
+def dof_chains(model, bodies) -> tuple[np.ndarray, np.ndarray]:
+    """Per body, the dofs it moves with (its own and every ancestor's, MuJoCo's ``dof_parentid``
+    chain from its last dof: the columns where its Jacobian is not zero), padded with -1, shape
+    (len(bodies), longest); and the dofs of all chains together, sorted, once each."""
+    chains = []
+    for b in bodies:
+        while b > 0 and model.body_dofnum[b] == 0:
+            b = model.body_parentid[b]
+        c = []
+        j = model.body_dofadr[b] + model.body_dofnum[b] - 1 if b > 0 else -1
+        while j >= 0:
+            c.append(int(j))
+            j = model.dof_parentid[j]
+        chains.append(c)
+    out = np.full((len(chains), max(len(c) for c in chains)), -1, dtype=np.int64)
+    for i, c in enumerate(chains):
+        out[i, :len(c)] = c
+    return out, np.array(sorted({j for c in chains for j in c}), dtype=np.int64)
+
+
+@njit(cache=True)
+def add_force_at(qfrc, cdof, chain, ox, oy, oz, fx, fy, fz, cx, cy, cz):
+    """Add to ``qfrc`` the generalized force of a force F (N, world axes) acting at the point
+    o + subtree_com[root] of a body and a couple C (N m), over the body's dof ``chain``
+    (`dof_chains`): for each dof j, cdof_j's linear part . F + its angular part . (o x F + C).
+    This is MuJoCo's `mj_applyFT` (`mj_jac`'s columns, J_p = cdof_lin + cdof_ang x o) on the
+    chain's dofs only, where mj_applyFT forms the dense 3 x nv Jacobians and mj_step does that
+    for every body whose xfrc_applied is not zero (0.36 us a step for four wheels here, against
+    about 0.05 us this way). After mj_step1 (cdof, subtree_com current)."""
+    tx = oy * fz - oz * fy + cx
+    ty = oz * fx - ox * fz + cy
+    tz = ox * fy - oy * fx + cz
+    for c in range(chain.shape[0]):
+        j = chain[c]
+        if j < 0:
+            break
+        qfrc[j] += (cdof[j, 3] * fx + cdof[j, 4] * fy + cdof[j, 5] * fz
+                    + cdof[j, 0] * tx + cdof[j, 1] * ty + cdof[j, 2] * tz)
+
+
 @njit(cache=True)
 def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
               wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode,
-              xfrc_applied, qfrc_applied, state, out, road_p, road_h):
+              xfrc_applied, qfrc_applied, state, out, road_p, road_h, cdof, chain, tire_dofs):
     """One step of the four tires: see the module docstring. Arrays are MuJoCo's own views;
-    road_p, road_h the road's `vsvd_mj.road.Road.kernel_arrays` (h of shape (2, 0): flat)."""
+    road_p, road_h the road's `vsvd_mj.road.Road.kernel_arrays` (h of shape (2, 0): flat);
+    cdof MuJoCo's data.cdof; chain the wheels' dof chains and tire_dofs the dofs of
+    qfrc_applied the tires own (`dof_chains`, without the struts' k2 dofs: the strut phase sets
+    those each step before mj_step1, and the tires add to them)."""
     for k in range(4):
-        b = wheel_body[k]
-        xfrc_applied[b, :] = 0.0
+        xfrc_applied[wheel_body[k], :] = 0.0
         xfrc_applied[hub_body[k], :] = 0.0
-        qfrc_applied[spin_dof[k]] = 0.0
+    for j in range(tire_dofs.shape[0]):
+        qfrc_applied[tire_dofs[j]] = 0.0
     for k in range(4):
         b = wheel_body[k]
         hb = hub_body[k]
@@ -254,15 +300,12 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         fwx = fx * hx + fy * lx + fz * nx
         fwy = fx * hy + fy * ly + fz * ny
         fwz = fx * hz + fy * lz + fz * nz
-        # wrench about the wheel's CoM
-        rx, ry, rz = px - xipos[b, 0], py - xipos[b, 1], pz - xipos[b, 2]
-        mx, my, mzw = _cross(rx, ry, rz, fwx, fwy, fwz)
-        xfrc_applied[b, 0] += fwx
-        xfrc_applied[b, 1] += fwy
-        xfrc_applied[b, 2] += fwz
-        xfrc_applied[b, 3] += mx + m_y * ax + mz * nx  # Mz acts about the road normal
-        xfrc_applied[b, 4] += my + m_y * ay + mz * ny
-        xfrc_applied[b, 5] += mzw + mz * nz + m_y * az
+        # the force at P on the wheel body, the couples Mz about the road normal and My about the
+        # spin axis, as generalized forces of the wheel's dofs
+        rt = rootid[b]
+        add_force_at(qfrc_applied, cdof, chain[k], px - subtree_com[rt, 0], py - subtree_com[rt, 1],
+                     pz - subtree_com[rt, 2], fwx, fwy, fwz,
+                     m_y * ax + mz * nx, m_y * ay + mz * ny, mz * nz + m_y * az)
 
         out[k, FWX] = fwx
         out[k, FWY] = fwy
