@@ -77,8 +77,9 @@ Strut models (`StrutModel.name`), what the step loop writes each step (ids from 
   good (a car straight again after a turn kept -1.07 deg of roll).
 The reads are data.qvel[k2_dof] (v_rel) and data.qpos[k2_qpos] (q_rel): the node relative to the
 body along the body's +z. Forces on the k2 dof act on the node along +z and on the body along -z;
-the k2 dofs of qfrc_applied belong to the strut alone (the tires use xfrc_applied and the spin
-dofs), so the update sets them rather than adding.
+the strut phase sets the k2 dofs of qfrc_applied (before mj_step1) rather than adding to them;
+the tires, after mj_step1, add their generalized forces to every dof of the wheels' chains, k2
+included (`wheel.add_force_at`), and zero the others of those dofs themselves.
 
 Order in the step: run the update BEFORE mj_step1 (it reads only qpos and qvel, the state).
 mj_step1 computes qfrc_passive (the springs and the explicit part of the damping, -d·v) from
