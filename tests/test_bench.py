@@ -24,6 +24,8 @@ def test_json_has_every_key(tmp_path, monkeypatch):
         assert r["loop_step_us"][name] > 0
         lo, hi = r["ratio_range"][name]
         assert lo <= r["ratio"][name] <= hi
+        assert r["loop_step_cpu_us"][name] > 0 and math.isfinite(r["ratio_cpu"][name])
+        assert r["ratio_of_minima"][name] > 0
     assert r["paper_run_s"] > 0 and len(r["load_average"]) == 2
     assert set(r["met"]) == {"uncontrolled_ratio", "dyc_onoff_ratio"}
 

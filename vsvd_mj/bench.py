@@ -19,7 +19,9 @@ Measured in one process (`measure`), on the paper scenario's car:
 - ``load_average`` at the start and the end (the machine may be shared: compare ratios);
 - with ``--gym``: the Gymnasium environment's steps per second, single and vectorised
   (`vsvd_mj.gym.bench`);
-- ``ratio_of_minima``: each variant's fastest repeat over the bare loop's fastest.
+- ``ratio_of_minima``: each variant's fastest repeat over the bare loop's fastest; and
+  ``bare_step_cpu_us``, ``loop_step_cpu_us``, ``ratio_cpu``: the same medians in this thread's
+  CPU time (`time.thread_time`), which time spent waiting for a core does not count.
 
 With ``--phases``, instead: where one step's time goes (`phases`), each phase of `loop.advance`
 timed alone in a compiled loop at one state of the paper car, against `mj_step1` + `mj_step2`.
@@ -69,21 +71,31 @@ STEADY = (5.0, 6.0)
 """Window over which the steady yaw rate and lateral acceleration are averaged, s."""
 
 
+_CPU = {"last": 0.0}
+"""The CPU time (this thread's) of the latest `_timed_run` / `_bare`, s per run / per step."""
+
+
 def _timed_run(sc, name, tire, info) -> tuple[float, object]:
     v = sc.variant(name)
     run = CarRun(sc, v, tire=tire, info=info, controllers=build_controllers(sc, v, info))
+    c0 = time.thread_time()
     t0 = time.perf_counter()
     res = run.run()
-    return time.perf_counter() - t0, res
+    wall = time.perf_counter() - t0
+    _CPU["last"] = time.thread_time() - c0
+    return wall, res
 
 
 def _bare(sc, tire, info, steps: int) -> float:
     run = CarRun(sc, sc.variant("uncontrolled"), tire=tire, info=info, controllers=[])
     m, d = run.model, run.data
+    c0 = time.thread_time()
     t0 = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(m, d)
-    return (time.perf_counter() - t0) / steps
+    wall = (time.perf_counter() - t0) / steps
+    _CPU["last"] = (time.thread_time() - c0) / steps
+    return wall
 
 
 def _cli() -> list[str]:
@@ -126,10 +138,13 @@ def measure(repeats: int = 5, cold_repeats: int = 3, cold: bool = True) -> dict:
     for name in VARIANTS:  # warm-up: numba caches loaded (or compiled), fuzzy surface built
         _timed_run(sc, name, tire, info)
     bare, loop = [], {n: [] for n in VARIANTS}
+    bare_cpu, loop_cpu = [], {n: [] for n in VARIANTS}
     for _ in range(repeats):
         bare.append(_bare(sc, tire, info, steps))
+        bare_cpu.append(_CPU["last"])
         for name in VARIANTS:
             loop[name].append(_timed_run(sc, name, tire, info)[0] / steps)
+            loop_cpu[name].append(_CPU["last"] / steps)
     import vsvd_mj
 
     paper = []
@@ -149,6 +164,12 @@ def measure(repeats: int = 5, cold_repeats: int = 3, cold: bool = True) -> dict:
         # a loaded machine distorts least (a run of ~40 ms is preempted more often than the ~27 ms
         # bare loop, so under load the median of the ratios reads high)
         "ratio_of_minima": {n: min(v) / min(bare) for n, v in loop.items()},
+        # the same in CPU time (this thread's: time.thread_time), which waiting for a core does not
+        # count: on a shared machine the steadiest of the three
+        "bare_step_cpu_us": statistics.median(bare_cpu) * 1e6,
+        "loop_step_cpu_us": {n: statistics.median(v) * 1e6 for n, v in loop_cpu.items()},
+        "ratio_cpu": {n: statistics.median([a / b for a, b in zip(v, bare_cpu, strict=True)])
+                      for n, v in loop_cpu.items()},
         "paper_run_s": statistics.median(paper),
     }
     if cold:
@@ -488,11 +509,11 @@ def main(repeats: int = 5, json_path: str | None = None, peer_name: str | None =
         r["gym"] = gym_bench.measure(repeats=max(1, repeats // 2))
     print(f"per physics step, {r['steps']} steps, median of {repeats} repeats (load average "
           f"{r['load_average'][0]:.1f} -> {r['load_average'][1]:.1f} on {r['cpus']} cpus):")
-    print(f"  bare mj_step loop       {r['bare_step_us']:7.2f} us")
+    print(f"  bare mj_step loop       {r['bare_step_us']:7.2f} us   (CPU time {r['bare_step_cpu_us']:.2f} us)")
     for n in VARIANTS:
         lo, hi = r["ratio_range"][n]
         print(f"  {n:22s}  {r['loop_step_us'][n]:7.2f} us   {r['ratio'][n]:.2f} x bare ({lo:.2f}-{hi:.2f}; "
-              f"fastest over fastest {r['ratio_of_minima'][n]:.2f})")
+              f"fastest over fastest {r['ratio_of_minima'][n]:.2f}; CPU time {r['ratio_cpu'][n]:.2f})")
     print(f"  paper scenario, all variants, warm: {r['paper_run_s']:.3f} s")
     if cold:
         print(f"  fresh `python -c 'import mujoco, numpy'`: {r['import_baseline_s']:.2f} s; fresh `vsvd-mj run` "
