@@ -270,6 +270,7 @@ class CarRun:
         self.slip, self.tire_out = new_state()  # the tire kernel's state and its latest outputs
         self.road = make_road(scenario, self.tire)
         self._mass = float(np.sum(self.model.body_mass))
+        self._chains = self._tire_chains()  # the model's structure: once per car, like idx
         self._init_state()
 
     def _init_state(self):
@@ -354,7 +355,7 @@ class CarRun:
                      m.body_rootid.astype(np.int64), idx.wheel_body, idx.hub_body, idx.spin_dof,
                      m.body_inertia[idx.wheel_body, 1] + m.dof_armature[idx.spin_dof], brake,
                      sc.brake_mode == "torque", d.xfrc_applied, d.qfrc_applied, slip, out, *self.road.kernel_arrays(),
-                     d.cdof, *self._tire_chains())
+                     d.cdof, *self._chains)
         aero_args = (aero_gains(sc.vehicle, sc.aero), idx.chassis)
         st = self.strut
         strut_args = (st.kind, st.p, st.i_eff, st.i_cmd, st.regime, d.qvel, d.qpos, m.jnt_stiffness, m.qpos_spring,
