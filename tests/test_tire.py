@@ -691,3 +691,26 @@ def test_rvy5_two_identity_is_roundoff():
     assert worst < 1e-12
     # and the identity is not a no-op: some combined-slip shift is there to compute
     assert t.coefficients["RVY1"] != 0.0
+
+
+@pytest.mark.parametrize("name", [*NAMES, "mf6"])
+def test_fastmath_of_the_force_kernel_is_roundoff_and_deterministic(name):
+    """`mf52.mf52_forces_at` is compiled with fastmath {contract, arcp} only (fused multiply-adds,
+    division as multiplication by the reciprocal; no assumption about NaN, infinity or the order of
+    sums): against the same source compiled without fastmath the forces agree within 1e-12 of Fz
+    over 400 random loads, slips and cambers, and two evaluations give the same bits."""
+    from vsvd_mj.tire import mf52
+
+    assert mf52.mf52_forces_at.targetoptions["fastmath"] == {"contract", "arcp"}
+    plain = njit(error_model="numpy")(mf52.mf52_forces_at.py_func)
+    t = _mf6_off_nominal() if name == "mf6" else TIRES[name]
+    p = t.params
+    fz, kappa, alpha, gamma = _grid(t, seed=12)
+    worst = 0.0
+    for i in range(fz.size):
+        lt = mf52.load_terms(p, fz[i])
+        a = mf52.mf52_forces_at(p, lt, kappa[i], alpha[i], gamma[i], 1.0, math.tan(alpha[i]))
+        assert a == mf52.mf52_forces_at(p, lt, kappa[i], alpha[i], gamma[i], 1.0, math.tan(alpha[i]))
+        b = plain(p, lt, kappa[i], alpha[i], gamma[i], 1.0, math.tan(alpha[i]))
+        worst = max(worst, float(np.max(np.abs(np.array(a) - np.array(b)))) / fz[i])
+    assert worst < 1e-12

@@ -119,7 +119,7 @@ def _disc_contact(ax, ay, az, h, nx, ny, nz):
     return sg, cosg, h * inv, -(nx - sg * ax) * inv, -(ny - sg * ay) * inv, -(nz - sg * az) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract", "arcp"})
 def contact(xpos, xmat, cvel, subtree_com, rootid, wheel, hub, road_p, road_h):
     """The contact point of one wheel on the road and its velocity: the one place of both.
 
@@ -201,7 +201,7 @@ def add_force_at(qfrc, cdof, chain, ox, oy, oz, fx, fy, fz, cx, cy, cz):
                     + cdof[j, 0] * tx + cdof[j, 1] * ty + cdof[j, 2] * tz)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract", "arcp"})
 def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
               wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode,
               xfrc_applied, qfrc_applied, state, out, road_p, road_h, cdof, chain, tire_dofs):

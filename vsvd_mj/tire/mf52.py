@@ -292,7 +292,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     return mf52_forces_at(p, load_terms(p, fz), kappa, alpha, gamma, mu_scale, math.nan)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp"})
 def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
     """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit with
     ``tan_alpha`` NaN. A caller that has tan(alpha) (`vsvd_mj.wheel`: alpha = atan(v / sigma_alpha))
