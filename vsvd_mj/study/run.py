@@ -2,13 +2,12 @@
 
 Outputs in DIR: `study.parquet` (pyarrow) and `study.csv` (the same rows, columns of
 `metrics.COLUMNS`), figures `fig_a_inside_rear_gain.png`, `fig_b_yaw_error.png`,
-`fig_c_final_speed.png`, and `study.md`. With ``keep_runs`` each case's CSVs go to
+`fig_c_final_speed.png`, `fig_d_tradeoff.png`, and `study.md`. With ``keep_runs`` each case's CSVs go to
 `DIR/runs/case_NNN/` (the per-variant CSVs of `vsvd-mj run`).
 """
 
 from __future__ import annotations
 
-import functools
 import io
 import time
 from pathlib import Path
@@ -17,7 +16,7 @@ from ..errors import VsvdInputError
 from ..output import atomic_path, ensure_out_dir, write_text_atomic
 from ..scenario import Scenario
 from . import engine
-from .grid import BASE_SCENARIO, FULL, QUICK, VARIANTS, StudyGrid, build_cases, variant_name
+from .grid import BASE_SCENARIO, FULL, QUICK, ROW_VARIANTS, StudyGrid, build_cases, variant_name
 from .metrics import COLUMNS, variant_metrics
 
 
@@ -32,13 +31,6 @@ def validate(scenarios: list[Scenario]) -> None:
         for v in sc.variants:
             if v.plant == "car":
                 build_controllers(sc, v, info)
-
-
-@functools.lru_cache(maxsize=4)
-def _tire(path):
-    from ..tire import MagicFormula
-
-    return MagicFormula.from_tir(path)
 
 
 def case_of(scenario: Scenario) -> dict:
@@ -56,7 +48,7 @@ def measure_case(res) -> list[dict]:
     """The rows of one case (every variant at every brake limit) from its `RunResult` (on a worker)."""
     scenario = res.scenario
     case = case_of(scenario)
-    tire = _tire(scenario.tire_file)
+    tire = res.tire  # the one the runs used (a sweep worker's, read once per process)
     mu = min(scenario.mu)
 
     def peak_mu_y(fz):
@@ -68,7 +60,7 @@ def measure_case(res) -> list[dict]:
                                 peak_mu_y=peak_mu_y)
     rows = []
     for b in brake_limits_of(scenario):
-        for v in VARIANTS:
+        for v in ROW_VARIANTS:
             r = res[variant_name(v, b)]
             m = variant_metrics(r, desired=desired, uncontrolled=unc if r.plant == "car" else None,
                                 amplitude=case["amplitude"], peak_mu_y=peak_mu_y)
