@@ -634,7 +634,9 @@ def _mf6_off_nominal() -> MagicFormula:
 @pytest.mark.parametrize("name", [*NAMES, "mf6"])
 def test_load_terms_kernels_are_their_plain_forms_bit_for_bit(name):
     """The `*_at` kernels on `mf52.load_terms` give exactly the bits of the kernels that compute the
-    load's terms themselves, MF 6 included: the step loop computes them once per wheel."""
+    load's terms themselves, MF 6 included: the step loop computes them once per wheel. The force
+    kernel is compiled with fastmath {contract}, whose fused multiply-adds LLVM picks per call site
+    once it has inlined the kernel, so there the two forms agree within round-off (1e-12 of Fz)."""
     from vsvd_mj.tire import mf52
 
     t = _mf6_off_nominal() if name == "mf6" else TIRES[name]
@@ -643,8 +645,9 @@ def test_load_terms_kernels_are_their_plain_forms_bit_for_bit(name):
     for i in range(fz.size):
         lt = mf52.load_terms(p, fz[i])
         for side in (LEFT, RIGHT):
-            assert mf52.mf52_forces_on_at(p, side, lt, kappa[i], alpha[i], gamma[i], 0.9, math.nan) == \
-                mf52.mf52_forces_on(p, side, fz[i], kappa[i], alpha[i], gamma[i], 0.9)
+            a = np.array(mf52.mf52_forces_on_at(p, side, lt, kappa[i], alpha[i], gamma[i], 0.9, math.nan))
+            b = np.array(mf52.mf52_forces_on(p, side, fz[i], kappa[i], alpha[i], gamma[i], 0.9))
+            assert np.max(np.abs(a - b)) <= 1e-12 * fz[i]
         assert mf52.relaxation_lengths_at(p, lt) == relaxation_lengths(p, fz[i])
         assert mf52.cornering_stiffness_at(p, lt) == cornering_stiffness(p, fz[i])
         assert mf52.longitudinal_stiffness_at(lt) == longitudinal_stiffness(p, fz[i])

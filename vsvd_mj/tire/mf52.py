@@ -272,7 +272,8 @@ def load_terms(p, fz):
     """What depends on the load alone, computed once per wheel and step and shared by the force
     evaluations, the relaxation lengths and the slip stiffnesses at that load (`*_at` kernels):
     (Fz clipped to FZMAX, Fz0', dfz, Kxk, the sin factor of Kya at zero camber) (`L_*`).
-    Fz > 0. Each `*_at` kernel gives exactly the bits of its plain form at the same Fz."""
+    Fz > 0. Each `*_at` kernel gives exactly the bits of its plain form at the same Fz (the force
+    kernel up to its fastmath contraction: `mf52_forces_at`)."""
     fz = min(fz, p[P.FZMAX])
     fz0p, dfz = _load(p, fz)
     return fz, fz0p, dfz, _kxk(p, fz, dfz), _kya_sin(p, fz, fz0p, 0.0)
@@ -299,10 +300,13 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
 
 @njit(cache=True, error_model="numpy", fastmath={"contract", "arcp"})
 def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
-    """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit with
-    ``tan_alpha`` NaN. A caller that has tan(alpha) (`vsvd_mj.wheel`: alpha = atan(v / sigma_alpha))
+    """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), with ``tan_alpha`` NaN
+    the same arithmetic. A caller that has tan(alpha) (`vsvd_mj.wheel`: alpha = atan(v / sigma_alpha))
     passes it, and cos(alpha) is then 1 / sqrt(1 + tan^2 alpha), the same in exact arithmetic,
-    within round-off in floating point (`tests/test_tire.py`), one libm call fewer."""
+    within round-off in floating point (`tests/test_tire.py`), one libm call fewer.
+    Compiled with fastmath {contract, arcp} (fused multiply-adds, reciprocal divisions: round-off;
+    the fusing is LLVM's per call site once inlined, so two callers may differ in the last bits,
+    while each gives the same bits every time)."""
     fz = lt[L_FZ]
     alpha_in = alpha
     kappa = _clip(kappa, p[P.KPUMIN], p[P.KPUMAX])
@@ -454,8 +458,10 @@ def mf52_forces_on(p, side, fz, kappa, alpha, gamma, mu_scale):
     A tire on the side opposite its file's TYRESIDE is mirrored about its x-z plane, as MFeval
     and MF-Tyre do: evaluated at (-alpha, -gamma), with Fy and Mz negated (Fx unchanged). The
     mirror image of a lateral slip or camber is its negative in the tire's own ISO-W axes, so a
-    mirrored pair gives exactly opposite Fy and Mz (bit for bit: negation is exact) for mirrored
-    motions, and the file's conicity and ply-steer offsets cancel across the axle.
+    mirrored pair gives exactly opposite Fy and Mz (bit for bit: negation is exact, as long as
+    the two call sites compile alike under `mf52_forces_at`'s fastmath contraction, which
+    `tests/test_tire.py` checks here; the car's mirror symmetry is tested to round-off) for
+    mirrored motions, and the file's conicity and ply-steer offsets cancel across the axle.
     """
     if side * p[SIDE] < 0.0:
         fx, fy, mz = mf52_forces(p, fz, kappa, -alpha, -gamma, mu_scale)
@@ -466,7 +472,7 @@ def mf52_forces_on(p, side, fz, kappa, alpha, gamma, mu_scale):
 @njit(cache=True, error_model="numpy")
 def mf52_forces_on_at(p, side, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
     """`mf52_forces_on` at the load of ``lt`` (`load_terms` of a load Fz > 0), with
-    `mf52_forces_at`'s ``tan_alpha`` (NaN: bit for bit `mf52_forces_on`)."""
+    `mf52_forces_at`'s ``tan_alpha`` (NaN: `mf52_forces_on`'s arithmetic)."""
     if side * p[SIDE] < 0.0:
         fx, fy, mz = mf52_forces_at(p, lt, kappa, -alpha, -gamma, mu_scale, -tan_alpha)
         return fx, -fy, -mz
