@@ -238,12 +238,46 @@ def test_interrupted_sweep_resumes_with_only_the_missing_cases(tmp_path):
     assert doc["not_run"] == [n for n in range(8) if n not in seen]
     assert len(list(csv.DictReader(open(out / "sweep.csv")))) == 6
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
-    computed = []
-    run = run_sweep(s, out, workers=2, on_result=lambda r: computed.append(r.index))  # on a LocalCluster now
+    computed, settings = [], []
+
+    def check_settings(engine, to_run, reused):  # the LocalCluster's workers got the engine's quieter settings
+        settings.append(engine.client.run(_dask_settings))
+
+    run = run_sweep(s, out, workers=2, on_result=lambda r: computed.append(r.index),  # on a LocalCluster now
+                    on_start=check_settings)
     assert run.reused == 3 and run.computed == 5 and sorted(computed) == [3, 4, 5, 6, 7]
+    assert len(settings[0]) == 2 and all(v == _engine().LOCAL_CONFIG for v in settings[0].values()), settings
     assert_rows_are_single_runs(run.rows, run.spec)
     again = run_sweep(s, out)
     assert again.computed == 0 and again.reused == 8 and again.rows == run.rows
+
+
+def _engine():
+    from vsvd_mj.sweep import engine
+
+    return engine
+
+
+def _dask_settings() -> dict:
+    """On a worker: the values of the settings the engine gives a LocalCluster."""
+    import dask
+
+    return {k: dask.config.get(k) for k in _engine().LOCAL_CONFIG}
+
+
+@pytest.mark.parametrize("n, workers", [(1, 2), (7, 2), (24, 1), (24, 2), (1000, 2), (100_000, 64)])
+def test_chunks_cover_every_case_once_and_shrink_to_single_cases(n, workers):
+    from vsvd_mj.sweep.engine import MAX_BATCH, TASKS_PER_WORKER, batch_sizes
+
+    sizes = batch_sizes(n, workers)
+    assert sum(sizes) == n and all(1 <= k <= MAX_BATCH for k in sizes)
+    assert sizes == sorted(sizes, reverse=True)  # the large chunks first
+    # once no more than TASKS_PER_WORKER cases a worker are left, each chunk is a single case (at
+    # least one fewer than that: the chunk before took its share), so that the workers finish
+    # within about a case of each other
+    ones = min(n, TASKS_PER_WORKER * workers - 1)
+    assert sizes[-ones:] == [1] * ones
+    assert len(sizes) >= min(n, 2 * workers)  # every worker gets at least two tasks when there are cases enough
 
 
 def test_a_changed_sweep_into_the_same_folder_is_refused_or_restarted(tmp_path, capsys):

@@ -317,16 +317,16 @@ each cold one three fresh processes (~10 s); more than these is hours, not a ben
 
 
 def cmd_bench(args) -> int:
-    if args.sweep:
-        from .sweep.bench import main as sweep_bench
-
-        return sweep_bench()
-    from .bench import main as bench_main
-
     for key, value in (("--repeats", args.repeats), ("--cold-repeats", args.cold_repeats)):
         lo, hi = BENCH_REPEATS[key]
         if not lo <= value <= hi:
             raise VsvdInputError(f"{value!r} is out of range; allowed a whole number in [{lo}, {hi}]", key=key)
+    if args.sweep:
+        from .sweep.bench import main as sweep_bench
+
+        return sweep_bench(repeats=args.repeats, json_path=args.json)
+    from .bench import main as bench_main
+
     return bench_main(repeats=args.repeats, json_path=args.json, peer_name=args.peer, cold=not args.no_cold,
                       cold_repeats=args.cold_repeats, gym=args.gym)
 
@@ -600,7 +600,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "scenario (tires, struts, controllers, recording) against a bare mj_step loop of "
                                    "the same model, the warm paper run, and fresh `vsvd-mj run` / `vsvd-mj paper` "
                                    "processes against a fresh `python -c 'import mujoco, numpy'`.")
-    b.add_argument("--repeats", type=int, default=5, help="repeats of the per-step measurement (default 5)")
+    b.add_argument("--repeats", type=int, default=5,
+                   help="repeats of the per-step measurement, or with --sweep the passes on 1 and on 2 workers "
+                        "(default 5)")
     b.add_argument("--cold-repeats", type=int, default=3, help="repeats of the fresh-process timings (default 3)")
     b.add_argument("--no-cold", action="store_true", help="skip the fresh-process timings")
     b.add_argument("--json", metavar="FILE", help="also write every number to FILE (JSON)")
@@ -610,7 +612,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also the Gymnasium environment's steps per second, single and vectorised (needs the [rl] "
                         "extra)")
     b.add_argument("--sweep", action="store_true",
-                   help="instead: sweep throughput, cases/s on 2 LocalCluster workers against 1 (24 short cases)")
+                   help="instead: sweep throughput, cases/s on 2 LocalCluster workers against 1 (24 short cases), "
+                        "and the CPU per case of the workers and of the client and scheduler")
     b.set_defaults(func=cmd_bench)
 
     _tune_parser(sub)
