@@ -265,21 +265,6 @@ def _dask_settings() -> dict:
     return {k: dask.config.get(k) for k in _engine().LOCAL_CONFIG}
 
 
-@pytest.mark.parametrize("n, workers", [(1, 2), (7, 2), (24, 1), (24, 2), (1000, 2), (100_000, 64)])
-def test_chunks_cover_every_case_once_and_shrink_to_single_cases(n, workers):
-    from vsvd_mj.sweep.engine import MAX_BATCH, TASKS_PER_WORKER, batch_sizes
-
-    sizes = batch_sizes(n, workers)
-    assert sum(sizes) == n and all(1 <= k <= MAX_BATCH for k in sizes)
-    assert sizes == sorted(sizes, reverse=True)  # the large chunks first
-    # once no more than TASKS_PER_WORKER cases a worker are left, each chunk is a single case (at
-    # least one fewer than that: the chunk before took its share), so that the workers finish
-    # within about a case of each other
-    ones = min(n, TASKS_PER_WORKER * workers - 1)
-    assert sizes[-ones:] == [1] * ones
-    assert len(sizes) >= min(n, 2 * workers)  # every worker gets at least two tasks when there are cases enough
-
-
 def test_a_changed_sweep_into_the_same_folder_is_refused_or_restarted(tmp_path, capsys):
     s = _files(tmp_path, '[grid]\n"steering.amplitude" = [0.01]\n')
     out = tmp_path / "out"

@@ -146,12 +146,12 @@ def test_killing_a_worker_mid_sweep_loses_no_case(cluster, tmp_path):
 
 
 def test_batched_cases_come_back_one_by_one_in_order(cluster, tmp_path):
-    from vsvd_mj.sweep.engine import batch_sizes, run_cases
+    from vsvd_mj.sweep.engine import batch_size, run_cases
 
     s = _files(tmp_path, '[grid]\n"scenario.speed_kph" = [40.0, 50.0, 60.0, 70.0, 80.0, 90.0]\n'
                          '"steering.amplitude" = [0.01, 0.02, 0.03, 0.04]\n', duration=0.1)
     scenarios = load_sweep(s).scenarios
-    assert batch_sizes(len(scenarios), 2) == [6, 5, 4, 3, 2, 1, 1, 1, 1]  # 24 cases: 9 tasks, shrinking
+    assert batch_size(len(scenarios), 2) == 3  # 24 cases: 8 tasks of 3
     seen = []
     remote = run_cases(scenarios, scheduler=cluster.address, on_result=lambda r: seen.append(r.index))
     here = run_cases(scenarios, workers=0)

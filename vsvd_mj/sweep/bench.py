@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 from ..scenario import ROOT, load_scenario
-from .engine import Engine, batch_sizes, warm_up
+from .engine import Engine, batch_size, warm_up
 
 N_CASES = 24
 DURATION = 2.0
@@ -81,7 +81,7 @@ def measure(n: int = N_CASES, *, repeats: int = 5, duration: float = DURATION) -
     out: dict = {w: {"cases_per_s": n / min(walls[w]), "cases_per_s_median": n / statistics.median(walls[w]),
                      "worker_cpu_ms": 1e3 * cpu[w][0] / (n * repeats),
                      "client_cpu_ms": 1e3 * cpu[w][1] / (n * repeats),
-                     "tasks_per_pass": len(batch_sizes(n, w))} for w in (1, 2)}
+                     "tasks_per_pass": -(-n // batch_size(n, w))} for w in (1, 2)}
     out["ratio"] = out[2]["cases_per_s"] / out[1]["cases_per_s"]
     out["ratio_median"] = statistics.median(a / b for a, b in zip(walls[1], walls[2], strict=True))
     out["cpu_ratio"] = out[1]["worker_cpu_ms"] / ((out[2]["worker_cpu_ms"] + out[2]["client_cpu_ms"]) / 2)

@@ -30,11 +30,11 @@ What the engine guarantees:
   surface is cached per process by `controllers.fuzzy_dyc`. A worker therefore reads no file:
   the cluster needs `vsvd_mj` installed on every worker, not a shared file system (except for
   `out_dirs`, which the workers write).
-- Cases go to the workers in chunks of decreasing size (`batch_sizes`, guided self-scheduling:
-  each chunk is the cases left over `TASKS_PER_WORKER` times the workers, at most `MAX_BATCH`):
-  large chunks first spread the scheduler's per-task CPU over several cases, and the last
-  chunks are single cases, so that no worker idles at the end while another finishes a long
-  chunk, and a worker that dies takes little work with it.
+- Cases go to the workers in small batches (`batch_size`: up to `MAX_BATCH` cases a task, at
+  least `TASKS_PER_WORKER` tasks a worker): the scheduler and the client spend ~3 ms of CPU per
+  task, which on a short case is a tenth of the case, and batching spreads it. (Chunks that
+  shrink towards the end, guided self-scheduling, were tried and measured slower on 2 workers:
+  a worker holds its next task while it runs one, so a large chunk can still come last.)
 - A LocalCluster runs with dask's background bookkeeping turned down (`LOCAL_CONFIG`): on a
   machine whose cores the workers use, its per-tick and per-sample work is taken from the cases.
 - Workers are single-threaded processes: the compiled step loop holds the GIL, so threads only
@@ -66,14 +66,13 @@ CONNECT_TIMEOUT_S = 15.0
 DEFAULT_RETRIES = 2
 """Extra attempts of a task that failed outside the case itself (see the module docstring)."""
 MAX_BATCH = 8
-"""Most cases in one dask task (`batch_sizes`)."""
-TASKS_PER_WORKER = 2
-"""A chunk is at most the cases left over this many times the workers (`batch_sizes`): 2 gives
-each worker at least 4 tasks of a 24-case sweep on 2 workers, of sizes 6, 5, 4, 3, 2, 1, 1, 1, 1."""
+"""Most cases in one dask task (`batch_size`)."""
+TASKS_PER_WORKER = 4
+"""Tasks each worker gets at least, when there are enough cases (`batch_size`)."""
 LOCAL_CONFIG = {
-    # the statistical profiler samples every thread's stack 100 times a second: ~5 ms of a worker's
-    # CPU per 40 ms case (measured by `vsvd-mj bench --sweep`), and it cannot see inside the
-    # compiled step loop anyway (the dashboard's Profile page stays empty)
+    # the statistical profiler samples every thread's stack 100 times a second: ~3-5 ms of a
+    # worker's CPU per 40 ms case (measured with `vsvd-mj bench --sweep`), and of a case it sees
+    # only the Python frame that calls the compiled step loop (the dashboard's Profile page is empty)
     "distributed.worker.profile.enabled": False,
     # the event-loop health check of every server (scheduler, nannies, workers), 50 times a second;
     # it only feeds the "event loop was unresponsive" warning, which the sweep silences
@@ -339,10 +338,8 @@ class Engine:
         client = self.client
         distinct = {t.digest: t for t in tires}
         shipped = {k: client.scatter(t, broadcast=True, hash=False) for k, t in distinct.items()}
-        batches, k = [], 0
-        for size in batch_sizes(len(scenarios), len(workers) if workers else self.n_workers()):
-            batches.append(list(range(k, k + size)))
-            k += size
+        size = batch_size(len(scenarios), len(workers) if workers else self.n_workers())
+        batches = [list(range(k, min(k + size, len(scenarios)))) for k in range(0, len(scenarios), size)]
         futures = client.map(run_batch, [[(scenarios[i], shipped[tires[i].digest], measure, dirs[i]) for i in b]
                                          for b in batches],
                              pure=False, retries=self.retries, workers=list(workers) if workers else None,
@@ -364,23 +361,11 @@ class Engine:
             client.cancel(list(shipped.values()))
 
 
-def batch_sizes(n_cases: int, n_workers: int) -> list[int]:
-    """Cases per dask task, in the order they are given out: each the cases left over
-    `TASKS_PER_WORKER` tasks a worker, rounded up, at most `MAX_BATCH` (guided self-scheduling,
-    Polychronopoulos & Kuck 1987).
-
-    The first chunks spread the scheduler's per-task CPU over several cases; they shrink as the
-    sweep nears its end, down to single cases, so that the workers finish within about one case
-    of each other (fixed chunks of 3 left one of 2 workers idle for half a chunk on average, a
-    tenth of a 24-case sweep), and a task retried after a worker died redoes few cases. The
-    scheduler starts tasks in the order they are given (one `Client.map`).
-    """
-    sizes, left, per = [], n_cases, TASKS_PER_WORKER * max(1, n_workers)
-    while left > 0:
-        size = min(MAX_BATCH, -(-left // per))
-        sizes.append(size)
-        left -= size
-    return sizes
+def batch_size(n_cases: int, n_workers: int) -> int:
+    """Cases per dask task: enough to spread the scheduler's few ms per task over several cases,
+    few enough that every worker gets `TASKS_PER_WORKER` tasks (balance, progress, and little
+    work redone when a worker dies), and at most `MAX_BATCH`."""
+    return max(1, min(MAX_BATCH, n_cases // (TASKS_PER_WORKER * max(1, n_workers))))
 
 
 def _quiet_distributed() -> None:
@@ -443,6 +428,6 @@ def run_cases(scenarios: Sequence[Scenario], *, workers: int = 2, scheduler: str
     return out  # type: ignore[return-value]
 
 
-__all__ = ["CaseResult", "Engine", "TireData", "batch_sizes", "check_address", "run_batch", "run_case", "run_cases",
+__all__ = ["CaseResult", "Engine", "TireData", "batch_size", "check_address", "run_batch", "run_case", "run_cases",
            "summaries", "warm_up"]
 
