@@ -13,6 +13,9 @@ Reported, so that a run on a loaded machine can still be judged:
 - CPU time per case of the workers and of this process (the client, the scheduler and the
   nannies of a LocalCluster live here), which the load barely moves, and this process's CPU per
   second while the cluster idles;
+- voluntary context switches per case of the workers' threads and of this process's (where
+  Linux counts them, in /proc): each is a thread that slept and was woken, which on an otherwise
+  idle machine can mean waking an idle core, and in a worker a hand-over of the GIL by the case;
 - the ratio those CPU times allow on 2 otherwise idle cores (`cpu_ratio`): one worker's CPU per
   case against half of what 2 workers and this process together spend per case;
 - the load average before and after.
@@ -38,6 +41,23 @@ IDLE_S = 2.0
 """How long this process's CPU rate is measured while the cluster idles, s."""
 
 
+def _wakeups() -> int | None:
+    """Voluntary context switches of every thread of this process so far (None off Linux)."""
+    total = 0
+    try:
+        tasks = list(Path("/proc/self/task").iterdir())
+    except OSError:
+        return None
+    for t in tasks:
+        try:
+            for line in (t / "status").read_text().splitlines():
+                if line.startswith("voluntary_ctxt_switches:"):
+                    total += int(line.split()[1])
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return total
+
+
 def cases(n: int = N_CASES, duration: float = DURATION) -> list:
     sc = load_scenario(ROOT / "scenarios" / "paper_step_steer.toml")
     variants = (sc.variant("uncontrolled"), sc.variant("onoff"))
@@ -60,6 +80,7 @@ def measure(n: int = N_CASES, *, repeats: int = 5, duration: float = DURATION) -
     t0 = time.perf_counter()
     walls: dict[int, list[float]] = {1: [], 2: []}
     cpu = {1: [0.0, 0.0], 2: [0.0, 0.0]}  # workers, this process; summed over passes
+    wake: dict[int, list | None] = {1: [0, 0], 2: [0, 0]}  # the same for voluntary context switches
     with Engine(workers=2) as engine:
         engine.client.run(warm_up)
         startup = time.perf_counter() - t0
@@ -69,18 +90,27 @@ def measure(n: int = N_CASES, *, repeats: int = 5, duration: float = DURATION) -
         addrs = engine.worker_addresses()
         for _ in range(repeats):
             for w in (1, 2):
+                s0, z0 = engine.client.run(_wakeups), _wakeups()
                 w0, c0, t1 = engine.client.run(time.process_time), time.process_time(), time.perf_counter()
                 done = list(engine.map(scs, workers=addrs[:1] if w == 1 else None))
                 walls[w].append(time.perf_counter() - t1)
                 c1, w1 = time.process_time(), engine.client.run(time.process_time)
+                s1, z1 = engine.client.run(_wakeups), _wakeups()
                 cpu[w][0] += sum(w1[a] - w0[a] for a in w0)
                 cpu[w][1] += c1 - c0
+                if wake[w] is not None and z0 is not None and None not in s0.values():
+                    wake[w][0] += sum(s1[a] - s0[a] for a in s0)
+                    wake[w][1] += z1 - z0
+                else:
+                    wake[w] = None
                 bad = [r.error for r in done if not r.complete]
                 if len(done) != n or bad:
                     raise RuntimeError(f"the benchmark's cases did not all complete: {bad[:3]}")
     out: dict = {w: {"cases_per_s": n / min(walls[w]), "cases_per_s_median": n / statistics.median(walls[w]),
                      "worker_cpu_ms": 1e3 * cpu[w][0] / (n * repeats),
                      "client_cpu_ms": 1e3 * cpu[w][1] / (n * repeats),
+                     "worker_wakeups": None if wake[w] is None else wake[w][0] / (n * repeats),
+                     "client_wakeups": None if wake[w] is None else wake[w][1] / (n * repeats),
                      "tasks_per_pass": -(-n // batch_size(n, w))} for w in (1, 2)}
     out["ratio"] = out[2]["cases_per_s"] / out[1]["cases_per_s"]
     out["ratio_median"] = statistics.median(a / b for a, b in zip(walls[1], walls[2], strict=True))
@@ -101,6 +131,10 @@ def report(r: dict) -> str:
         lines.append(f"  {w} worker(s)  {x['cases_per_s']:6.2f} cases/s best, {x['cases_per_s_median']:6.2f} median "
                      f"({x['tasks_per_pass']} tasks a pass)   CPU per case: workers {x['worker_cpu_ms']:.1f} ms, "
                      f"client and scheduler {x['client_cpu_ms']:.2f} ms")
+    if r[1]["worker_wakeups"] is not None and r[2]["worker_wakeups"] is not None:
+        lines.append("  thread wake-ups (voluntary context switches) per case: " + "; ".join(
+            f"{w} worker(s): workers {r[w]['worker_wakeups']:.0f}, client and scheduler {r[w]['client_wakeups']:.0f}"
+            for w in (1, 2)))
     lines += [f"  client and scheduler while idle: {r['client_idle_cpu_ms_per_s']:.1f} ms of CPU per s",
               f"  (cluster start and warm-up, not counted: {r['startup_s']:.1f} s)",
               f"  2 workers / 1: {r['ratio']:.2f} x best, {r['ratio_median']:.2f} x median of pairs   "
