@@ -386,3 +386,13 @@ def test_a_case_the_cluster_lost_gets_no_row_and_is_computed_next_time(tmp_path)
     assert json.loads((tmp_path / "sweep.json").read_text())["lost"] == [1]
     run = run_sweep(s, tmp_path)
     assert run.reused == 1 and run.computed == 1 and [r["case"] for r in run.rows] == [0, 0, 1, 1]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="no /proc: wake-ups are counted on Linux only")
+def test_bench_counts_a_sleep_as_a_wake_up():
+    from vsvd_mj.sweep.bench import _wakeups
+
+    before = _wakeups()
+    for _ in range(3):
+        time.sleep(0.005)  # each sleep gives the core away: a voluntary context switch
+    assert _wakeups() >= before + 3
