@@ -238,12 +238,31 @@ def test_interrupted_sweep_resumes_with_only_the_missing_cases(tmp_path):
     assert doc["not_run"] == [n for n in range(8) if n not in seen]
     assert len(list(csv.DictReader(open(out / "sweep.csv")))) == 6
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files left
-    computed = []
-    run = run_sweep(s, out, workers=2, on_result=lambda r: computed.append(r.index))  # on a LocalCluster now
+    computed, settings = [], []
+
+    def check_settings(engine, to_run, reused):  # the LocalCluster's workers got the engine's quieter settings
+        settings.append(engine.client.run(_dask_settings))
+
+    run = run_sweep(s, out, workers=2, on_result=lambda r: computed.append(r.index),  # on a LocalCluster now
+                    on_start=check_settings)
     assert run.reused == 3 and run.computed == 5 and sorted(computed) == [3, 4, 5, 6, 7]
+    assert len(settings[0]) == 2 and all(v == _engine().LOCAL_CONFIG for v in settings[0].values()), settings
     assert_rows_are_single_runs(run.rows, run.spec)
     again = run_sweep(s, out)
     assert again.computed == 0 and again.reused == 8 and again.rows == run.rows
+
+
+def _engine():
+    from vsvd_mj.sweep import engine
+
+    return engine
+
+
+def _dask_settings() -> dict:
+    """On a worker: the values of the settings the engine gives a LocalCluster."""
+    import dask
+
+    return {k: dask.config.get(k) for k in _engine().LOCAL_CONFIG}
 
 
 def test_a_changed_sweep_into_the_same_folder_is_refused_or_restarted(tmp_path, capsys):
@@ -367,3 +386,13 @@ def test_a_case_the_cluster_lost_gets_no_row_and_is_computed_next_time(tmp_path)
     assert json.loads((tmp_path / "sweep.json").read_text())["lost"] == [1]
     run = run_sweep(s, tmp_path)
     assert run.reused == 1 and run.computed == 1 and [r["case"] for r in run.rows] == [0, 0, 1, 1]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="no /proc: wake-ups are counted on Linux only")
+def test_bench_counts_a_sleep_as_a_wake_up():
+    from vsvd_mj.sweep.bench import _wakeups
+
+    before = _wakeups()
+    for _ in range(3):
+        time.sleep(0.005)  # each sleep gives the core away: a voluntary context switch
+    assert _wakeups() >= before + 3

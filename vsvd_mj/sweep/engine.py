@@ -31,8 +31,12 @@ What the engine guarantees:
   the cluster needs `vsvd_mj` installed on every worker, not a shared file system (except for
   `out_dirs`, which the workers write).
 - Cases go to the workers in small batches (`batch_size`: up to `MAX_BATCH` cases a task, at
-  least `TASKS_PER_WORKER` tasks a worker): the scheduler spends a few ms of CPU per task, which
-  on a short case is a tenth of the case, and batching spreads it.
+  least `TASKS_PER_WORKER` tasks a worker): the scheduler and the client spend ~3 ms of CPU per
+  task, which on a short case is a tenth of the case, and batching spreads it. (Chunks that
+  shrink towards the end, guided self-scheduling, were tried and measured slower on 2 workers:
+  a worker holds its next task while it runs one, so a large chunk can still come last.)
+- A LocalCluster runs with dask's background bookkeeping turned down (`LOCAL_CONFIG`): on a
+  machine whose cores the workers use, its per-tick and per-sample work is taken from the cases.
 - Workers are single-threaded processes: the compiled step loop holds the GIL, so threads only
   take turns (a worker with more threads is used, with a warning).
 """
@@ -65,6 +69,24 @@ MAX_BATCH = 8
 """Most cases in one dask task (`batch_size`)."""
 TASKS_PER_WORKER = 4
 """Tasks each worker gets at least, when there are enough cases (`batch_size`)."""
+LOCAL_CONFIG = {
+    # the statistical profiler samples every thread's stack 100 times a second: ~3-5 ms of a
+    # worker's CPU per 40 ms case (measured with `vsvd-mj bench --sweep`), and of a case it sees
+    # only the Python frame that calls the compiled step loop (the dashboard's Profile page is empty)
+    "distributed.worker.profile.enabled": False,
+    # the event-loop health check of every server (scheduler, nannies, workers), 50 times a second;
+    # it only feeds the "event loop was unresponsive" warning, which the sweep silences
+    "distributed.admin.tick.interval": "1s",
+    # each nanny reads its worker's memory (psutil) 10 times a second: once a second still stops a
+    # worker that outgrows its memory limit within a second
+    "distributed.worker.memory.monitor-interval": "1s",
+    # the CPU/memory/network samples behind the dashboard's system page, twice a second
+    "distributed.admin.system-monitor.interval": "2s",
+}
+"""dask settings of a LocalCluster the engine starts (not of a cluster given by address: its
+workers run with their own). Together they cut the idle CPU of the client process (scheduler,
+nannies, client) from ~40 to ~10 ms/s and of each worker from ~25 to ~5 ms/s, on the cores the
+cases run on."""
 _ADDRESS = re.compile(r"^((tcp|tls|ucx|ws|wss)://)?[^\s/:]+:\d{1,5}$")
 
 
@@ -219,14 +241,17 @@ class Engine:
         return self
 
     def _start(self) -> None:
+        import dask
         from dask.distributed import Client, LocalCluster
 
         if self.scheduler is None:
             # processes, not threads: the compiled loop holds the GIL; loopback only, and the
             # scheduler's HTTP server (the dashboard, where bokeh is installed) on a free port
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                         dashboard_address="127.0.0.1:0", host="127.0.0.1",
-                                         silence_logs=logging.ERROR)
+            # (the nannies hand the config to their worker processes)
+            with dask.config.set(LOCAL_CONFIG):
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address="127.0.0.1:0", host="127.0.0.1",
+                                             silence_logs=logging.ERROR)
             self.client = Client(self._cluster)
         else:
             try:
