@@ -242,17 +242,18 @@ def record_row(row, t, delta, qpos, qvel, mass, xmat, chassis, qa, da, out, brak
 
 @njit(cache=True)
 def _finite(a):
-    for x in a.ravel():
-        if not np.isfinite(x):
+    """Whether every entry of the 1-d array a is finite (indexed: no view of it is made)."""
+    for j in range(a.shape[0]):
+        if not np.isfinite(a[j]):
             return False
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance(f1, f2, m_addr, d_addr, i0, n, delta, ctrl, steer_act,
             p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
             wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode, xfrc_applied, qfrc_applied,
-            slip, out, road_p, road_h,
+            slip, out, road_p, road_h, cdof, tire_chain, tire_dofs,
             aero, chassis_body,
             kind, sp, i_eff, i_cmd, regime, qvel, qpos, jnt_stiffness, qpos_spring, dof_damping,
             k2_jnt, k2_dof, k2_qpos, scratch,
@@ -276,16 +277,22 @@ def advance(f1, f2, m_addr, d_addr, i0, n, delta, ctrl, steer_act,
         _call_model_data(f1, m_addr, d_addr)
         tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
                   wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode, xfrc_applied,
-                  qfrc_applied, slip, out, road_p, road_h)
-        aero_step(aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied)
+                  qfrc_applied, slip, out, road_p, road_h, cdof, tire_chain, tire_dofs)
+        if aero[0] != 0.0 or aero[1] != 0.0 or aero[2] != 0.0:
+            # air off (`aero_gains(on=False)`): nothing to write, xfrc_applied of the body stays zero
+            aero_step(aero, chassis_body, xipos, xmat, cvel, subtree_com, rootid, xfrc_applied)
         apply_drive(qfrc_applied, spin_dof, drive_torque)
         _call_model_data(f2, m_addr, d_addr)
         if (i + 1) % n_out == 0:
             r = (i + 1) // n_out
             record_row(rows[r], (i + 1) * dt, delta[i + 1], qpos, qvel, mass, xmat, chassis, qa, da, out, brake_force,
                        i_eff, sp, k2_qpos, k1_qpos, diag)
-            xpos_rec[r] = xpos
-            xquat_rec[r] = xquat
+            # element by element: a whole-array assignment may copy through a temporary array
+            for b in range(xpos.shape[0]):
+                for c in range(3):
+                    xpos_rec[r, b, c] = xpos[b, c]
+                for c in range(4):
+                    xquat_rec[r, b, c] = xquat[b, c]
             if not (_finite(qpos) and _finite(qvel) and _finite(rows[r, :N_ROW - 2])):  # diagnostics may be NaN
                 status[0] = NOT_FINITE
                 return i + 1 - i0

@@ -24,7 +24,8 @@ For each wheel, from MuJoCo's current positions and velocities (after `mj_step1`
    stiffness, faded out with w = 0.5 (1 + cos(pi |V_cx| / VXLOW))) stops a standing car
    chattering, and the file's zero-slip offsets (conicity, ply-steer) are faded out with the
    same w, since they come from rolling: a parked car must not creep.
-4. Magic Formula 5.2 combined slip (`vsvd_mj.tire.mf52`) gives Fx, Fy, Mz in the contact frame,
+4. Magic Formula 5.2 combined slip (`vsvd_mj.tire.mf52`, its load's terms computed once per wheel:
+   `mf52.load_terms`) gives Fx, Fy, Mz in the contact frame,
    the tire mirrored on the corners opposite its file's TYRESIDE (`CORNER_SIDE`);
    F = Fx x_c + Fy y_c + Fz n acts at P on the wheel body, Mz about n.
 5. Rolling resistance: MF 5.2's My (`tire.mf52.rolling_resistance_moment`, QSY1-4, LMY) as the
@@ -37,8 +38,10 @@ For each wheel, from MuJoCo's current positions and velocities (after `mj_step1`
    as the paper does.
 Below VXLOW the tread deflections are bounded by their sliding values and the forces by the
 peak friction, so a car braked to a stop neither creeps back nor grips beyond mu Fz.
-The kernel writes `xfrc_applied` of the wheel and hub bodies and `qfrc_applied` of the spin dofs
-(zeroing them first) and one row of outputs per corner.
+The kernel writes the wheels' forces as generalized forces into `qfrc_applied` of the dofs each
+wheel moves with (`add_force_at`: what MuJoCo would make of them in `xfrc_applied`, without its
+dense Jacobians), the ideal brakes' into `xfrc_applied` of the hubs (zeroing both first), and one
+row of outputs per corner.
 """
 
 from __future__ import annotations
@@ -52,11 +55,12 @@ from .road.contact import road_contact
 from .tire.mf52 import (
     LEFT,
     RIGHT,
-    cornering_stiffness,
-    longitudinal_stiffness,
-    mf52_forces_on,
+    cornering_stiffness_at,
+    load_terms,
+    longitudinal_stiffness_at,
+    mf52_forces_on_at,
     peak_mu,
-    relaxation_lengths,
+    relaxation_lengths_at,
     rolling_radius,
     rolling_resistance_moment,
 )
@@ -111,10 +115,11 @@ def _disc_contact(ax, ay, az, h, nx, ny, nz):
     """
     sg = ax * nx + ay * ny + az * nz
     cosg = math.sqrt(max(1.0 - sg * sg, 1e-12))
-    return sg, cosg, h / cosg, -(nx - sg * ax) / cosg, -(ny - sg * ay) / cosg, -(nz - sg * az) / cosg
+    inv = 1.0 / cosg  # one division for four (round-off: issue 11)
+    return sg, cosg, h * inv, -(nx - sg * ax) * inv, -(ny - sg * ay) * inv, -(nz - sg * az) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract", "arcp"})
 def contact(xpos, xmat, cvel, subtree_com, rootid, wheel, hub, road_p, road_h):
     """The contact point of one wheel on the road and its velocity: the one place of both.
 
@@ -144,10 +149,10 @@ def contact(xpos, xmat, cvel, subtree_com, rootid, wheel, hub, road_p, road_h):
     sg, _, r, dx, dy, dz = _disc_contact(ax, ay, az, h, nx, ny, nz)
     gamma = math.asin(min(max(sg, -1.0), 1.0))
     hx, hy, hz = _cross(ax, ay, az, nx, ny, nz)
-    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-    hx /= hn
-    hy /= hn
-    hz /= hn
+    inv_hn = 1.0 / math.sqrt(hx * hx + hy * hy + hz * hz)
+    hx *= inv_hn
+    hy *= inv_hn
+    hz *= inv_hn
     lx, ly, lz = _cross(nx, ny, nz, hx, hy, hz)
     px, py, pz = cx + r * dx, cy + r * dy, cz + r * dz
     vcx_, vcy_, vcz_ = point_velocity(cvel, subtree_com, rootid, hub, cx, cy, cz)
@@ -156,17 +161,60 @@ def contact(xpos, xmat, cvel, subtree_com, rootid, wheel, hub, road_p, road_h):
     return px, py, pz, hx, hy, hz, lx, ly, lz, nx, ny, nz, ax, ay, az, gamma, r, vn, vpx, vpy, vpz
 
 
+def dof_chains(model, bodies) -> tuple[np.ndarray, np.ndarray]:
+    """Per body, the dofs it moves with (its own and every ancestor's, MuJoCo's ``dof_parentid``
+    chain from its last dof: the columns where its Jacobian is not zero), padded with -1, shape
+    (len(bodies), longest); and the dofs of all chains together, sorted, once each."""
+    chains = []
+    for b in bodies:
+        while b > 0 and model.body_dofnum[b] == 0:
+            b = model.body_parentid[b]
+        c = []
+        j = model.body_dofadr[b] + model.body_dofnum[b] - 1 if b > 0 else -1
+        while j >= 0:
+            c.append(int(j))
+            j = model.dof_parentid[j]
+        chains.append(c)
+    out = np.full((len(chains), max(len(c) for c in chains)), -1, dtype=np.int64)
+    for i, c in enumerate(chains):
+        out[i, :len(c)] = c
+    return out, np.array(sorted({j for c in chains for j in c}), dtype=np.int64)
+
+
 @njit(cache=True)
+def add_force_at(qfrc, cdof, chain, ox, oy, oz, fx, fy, fz, cx, cy, cz):
+    """Add to ``qfrc`` the generalized force of a force F (N, world axes) acting at the point
+    o + subtree_com[root] of a body and a couple C (N m), over the body's dof ``chain``
+    (`dof_chains`): for each dof j, cdof_j's linear part . F + its angular part . (o x F + C).
+    This is MuJoCo's `mj_applyFT` (`mj_jac`'s columns, J_p = cdof_lin + cdof_ang x o) on the
+    chain's dofs only, where mj_applyFT forms the dense 3 x nv Jacobians and mj_step does that
+    for every body whose xfrc_applied is not zero (0.36 us a step for four wheels here, against
+    about 0.05 us this way). After mj_step1 (cdof, subtree_com current)."""
+    tx = oy * fz - oz * fy + cx
+    ty = oz * fx - ox * fz + cy
+    tz = ox * fy - oy * fx + cz
+    for c in range(chain.shape[0]):
+        j = chain[c]
+        if j < 0:
+            break
+        qfrc[j] += (cdof[j, 3] * fx + cdof[j, 4] * fy + cdof[j, 5] * fz
+                    + cdof[j, 0] * tx + cdof[j, 1] * ty + cdof[j, 2] * tz)
+
+
+@njit(cache=True, fastmath={"contract", "arcp"})
 def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com, rootid,
               wheel_body, hub_body, spin_dof, spin_inertia, brake_force, brake_torque_mode,
-              xfrc_applied, qfrc_applied, state, out, road_p, road_h):
+              xfrc_applied, qfrc_applied, state, out, road_p, road_h, cdof, chain, tire_dofs):
     """One step of the four tires: see the module docstring. Arrays are MuJoCo's own views;
-    road_p, road_h the road's `vsvd_mj.road.Road.kernel_arrays` (h of shape (2, 0): flat)."""
+    road_p, road_h the road's `vsvd_mj.road.Road.kernel_arrays` (h of shape (2, 0): flat);
+    cdof MuJoCo's data.cdof; chain the wheels' dof chains and tire_dofs the dofs of
+    qfrc_applied the tires own (`dof_chains`, without the struts' k2 dofs: the strut phase sets
+    those each step before mj_step1, and the tires add to them)."""
     for k in range(4):
-        b = wheel_body[k]
-        xfrc_applied[b, :] = 0.0
+        xfrc_applied[wheel_body[k], :] = 0.0
         xfrc_applied[hub_body[k], :] = 0.0
-        qfrc_applied[spin_dof[k]] = 0.0
+    for j in range(tire_dofs.shape[0]):
+        qfrc_applied[tire_dofs[j]] = 0.0
     for k in range(4):
         b = wheel_body[k]
         hb = hub_body[k]
@@ -184,7 +232,13 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         re = rolling_radius(p, fz, omega)
         vsx = vcx - omega * re
         avx = abs(vcx)
-        s_k, s_a = relaxation_lengths(p, max(fz, 1.0))
+        # the load's terms once per wheel (the relaxation lengths', the forces', the stiffnesses'):
+        # the lengths take the load floored at 1 N, the rest the load itself, the same above 1 N
+        lt1 = load_terms(p, max(fz, 1.0))
+        lt = lt1
+        if 0.0 < fz < 1.0:
+            lt = load_terms(p, fz)
+        s_k, s_a = relaxation_lengths_at(p, lt1)
         s_k = max(s_k, SIGMA_MIN)
         s_a = max(s_a, SIGMA_MIN)
         u = state[k, 0]
@@ -197,8 +251,8 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
                 # the deflection at which it slides (peak friction over the tread stiffness K/sigma)
                 # so a wheel locked to a stop does not keep a sliding slip that pushes the car back
                 mux, muy = peak_mu(p, fz, mu[k])
-                u_max = mux * fz * s_k / max(longitudinal_stiffness(p, fz), 1.0)
-                v_max = muy * fz * s_a / max(abs(cornering_stiffness(p, fz)), 1.0)
+                u_max = mux * fz * s_k / max(longitudinal_stiffness_at(lt), 1.0)
+                v_max = muy * fz * s_a / max(abs(cornering_stiffness_at(p, lt)), 1.0)
                 u = min(max(u, -u_max), u_max)
                 v = min(max(v, -v_max), v_max)
         else:
@@ -208,24 +262,25 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         state[k, 0] = u
         state[k, 1] = v
         kappa = u / s_k
-        alpha = math.atan(v / s_a)
+        tan_alpha = v / s_a
+        alpha = math.atan(tan_alpha)
 
         fx = 0.0
         fy = 0.0
         mz = 0.0
         if fz > 0.0:
-            fx, fy, mz = mf52_forces_on(p, CORNER_SIDE[k], fz, kappa, alpha, gamma, mu[k])
+            fx, fy, mz = mf52_forces_on_at(p, CORNER_SIDE[k], lt, kappa, alpha, gamma, mu[k], tan_alpha)
             if avx < vxlow:
                 w = 0.5 * (1.0 + math.cos(math.pi * avx / vxlow))
                 # the file's offsets at zero slip (conicity, ply-steer, rolling effects) need a
                 # rolling tire: fade them out towards standstill, or a parked car creeps sideways
-                fx0, fy0, mz0 = mf52_forces_on(p, CORNER_SIDE[k], fz, 0.0, 0.0, gamma, mu[k])
+                fx0, fy0, mz0 = mf52_forces_on_at(p, CORNER_SIDE[k], lt, 0.0, 0.0, gamma, mu[k], 0.0)
                 fx -= w * fx0
                 fy -= w * fy0
                 mz -= w * mz0
                 m_c = fz / 9.81
-                cxs = longitudinal_stiffness(p, fz) / s_k
-                cys = abs(cornering_stiffness(p, fz)) / s_a
+                cxs = longitudinal_stiffness_at(lt) / s_k
+                cys = abs(cornering_stiffness_at(p, lt)) / s_a
                 fx -= w * 2.0 * math.sqrt(cxs * m_c) * vsx
                 fy -= w * 2.0 * math.sqrt(cys * m_c) * vcy
                 # the damping must not make the tire grip beyond its friction
@@ -245,15 +300,12 @@ def tire_step(p, r0, kt, ct, vxlow, dt, mu, xpos, xmat, xipos, cvel, subtree_com
         fwx = fx * hx + fy * lx + fz * nx
         fwy = fx * hy + fy * ly + fz * ny
         fwz = fx * hz + fy * lz + fz * nz
-        # wrench about the wheel's CoM
-        rx, ry, rz = px - xipos[b, 0], py - xipos[b, 1], pz - xipos[b, 2]
-        mx, my, mzw = _cross(rx, ry, rz, fwx, fwy, fwz)
-        xfrc_applied[b, 0] += fwx
-        xfrc_applied[b, 1] += fwy
-        xfrc_applied[b, 2] += fwz
-        xfrc_applied[b, 3] += mx + m_y * ax + mz * nx  # Mz acts about the road normal
-        xfrc_applied[b, 4] += my + m_y * ay + mz * ny
-        xfrc_applied[b, 5] += mzw + mz * nz + m_y * az
+        # the force at P on the wheel body, the couples Mz about the road normal and My about the
+        # spin axis, as generalized forces of the wheel's dofs
+        rt = rootid[b]
+        add_force_at(qfrc_applied, cdof, chain[k], px - subtree_com[rt, 0], py - subtree_com[rt, 1],
+                     pz - subtree_com[rt, 2], fwx, fwy, fwz,
+                     m_y * ax + mz * nx, m_y * ay + mz * ny, mz * nz + m_y * az)
 
         out[k, FWX] = fwx
         out[k, FWY] = fwy

@@ -64,13 +64,19 @@ __all__ = [
     "SIDE",
     "P",
     "cornering_stiffness",
+    "cornering_stiffness_at",
+    "load_terms",
     "longitudinal_stiffness",
+    "longitudinal_stiffness_at",
     "mf52_forces",
+    "mf52_forces_at",
     "mf52_forces_on",
+    "mf52_forces_on_at",
     "pack_params",
     "param_index",
     "peak_mu",
     "relaxation_lengths",
+    "relaxation_lengths_at",
     "rolling_radius",
 ]
 
@@ -232,13 +238,45 @@ def _kya(p, fz, fz0p, gamma_y):
     """Cornering stiffness Kya = PKY1 Fz0' sin(PKY4 atan(Fz / (PKY2 Fz0'))) (1 - PKY3 |gy|) LKY;
     MF 6.x: PKY1 Fz0' (1 + PPY1 dpi) (1 - PKY3 |g|) sin(PKY4 atan(Fz / Fz0' / ((PKY2 + PKY5 g^2)
     (1 + PPY2 dpi)))) LKY (4.E25)."""
+    return _kya_s(p, fz0p, gamma_y, _kya_sin(p, fz, fz0p, gamma_y))
+
+
+@njit(cache=True, error_model="numpy")
+def _kya_sin(p, fz, fz0p, gamma_y):
+    """The load's factor sin(PKY4 atan(...)) of `_kya` (MF 5.2: independent of the camber)."""
+    if _mf6(p):
+        dpi = _dpi(p)
+        return math.sin(p[P.PKY4] * math.atan(fz / fz0p / ((p[P.PKY2] + p[P.PKY5] * gamma_y * gamma_y)
+                                                           * (1.0 + p[P.PPY2] * dpi))))
+    return math.sin(p[P.PKY4] * math.atan(fz / (p[P.PKY2] * fz0p)))
+
+
+@njit(cache=True, error_model="numpy")
+def _kya_s(p, fz0p, gamma_y, s):
+    """`_kya` from its sin factor s (`_kya_sin` at the same load and camber), in the same order of
+    operations, so the same bits."""
     if _mf6(p):
         dpi = _dpi(p)
         return (p[P.PKY1] * fz0p * (1.0 + p[P.PPY1] * dpi) * (1.0 - p[P.PKY3] * abs(gamma_y))
-                * math.sin(p[P.PKY4] * math.atan(fz / fz0p / ((p[P.PKY2] + p[P.PKY5] * gamma_y * gamma_y)
-                                                             * (1.0 + p[P.PPY2] * dpi)))) * p[P.LKY])
-    return (p[P.PKY1] * fz0p * math.sin(p[P.PKY4] * math.atan(fz / (p[P.PKY2] * fz0p)))
+                * s * p[P.LKY])
+    return (p[P.PKY1] * fz0p * s
             * (1.0 - p[P.PKY3] * abs(gamma_y)) * p[P.LKY])
+
+
+L_FZ, L_FZ0P, L_DFZ, L_KXK, L_KYSIN = range(5)
+"""Layout of `load_terms`' tuple."""
+
+
+@njit(cache=True, error_model="numpy")
+def load_terms(p, fz):
+    """What depends on the load alone, computed once per wheel and step and shared by the force
+    evaluations, the relaxation lengths and the slip stiffnesses at that load (`*_at` kernels):
+    (Fz clipped to FZMAX, Fz0', dfz, Kxk, the sin factor of Kya at zero camber) (`L_*`).
+    Fz > 0. Each `*_at` kernel gives exactly the bits of its plain form at the same Fz (the force
+    kernel up to its fastmath contraction: `mf52_forces_at`)."""
+    fz = min(fz, p[P.FZMAX])
+    fz0p, dfz = _load(p, fz)
+    return fz, fz0p, dfz, _kxk(p, fz, dfz), _kya_sin(p, fz, fz0p, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -257,7 +295,20 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     """
     if fz <= 0.0:
         return 0.0, 0.0, 0.0
-    fz = min(fz, p[P.FZMAX])
+    return mf52_forces_at(p, load_terms(p, fz), kappa, alpha, gamma, mu_scale, math.nan)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+def mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
+    """`mf52_forces` at the load of ``lt`` (`load_terms` of a load Fz > 0), with ``tan_alpha`` NaN
+    the same arithmetic. A caller that has tan(alpha) (`vsvd_mj.wheel`: alpha = atan(v / sigma_alpha))
+    passes it, and cos(alpha) is then 1 / sqrt(1 + tan^2 alpha), the same in exact arithmetic,
+    within round-off in floating point (`tests/test_tire.py`), one libm call fewer.
+    Compiled with fastmath {contract, arcp} (fused multiply-adds, reciprocal divisions: round-off;
+    the fusing is LLVM's per call site once inlined, so two callers may differ in the last bits,
+    while each gives the same bits every time)."""
+    fz = lt[L_FZ]
+    alpha_in = alpha
     kappa = _clip(kappa, p[P.KPUMIN], p[P.KPUMAX])
     alpha = _clip(alpha, p[P.ALPMIN], p[P.ALPMAX])
     gamma = _clip(gamma, p[P.CAMMIN], p[P.CAMMAX])
@@ -266,7 +317,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     lmuy = p[P.LMUY] * mu
     fz0 = p[P.FNOMIN]
     r0 = p[P.UNLOADED_RADIUS]
-    fz0p, dfz = _load(p, fz)
+    fz0p, dfz = lt[L_FZ0P], lt[L_DFZ]
     gx = gamma * p[P.LGAX]
     gy = gamma * p[P.LGAY]
     gz = gamma * p[P.LGAZ]
@@ -284,7 +335,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     if mf6:
         mux *= px_mu
     dx = mux * fz
-    kxk = _kxk(p, fz, dfz)
+    kxk = lt[L_KXK]
     bx = kxk / (cx * dx + _EPS * _sign1(dx))
     shx = (p[P.PHX1] + p[P.PHX2] * dfz) * p[P.LHX]
     svx = fz * (p[P.PVX1] + p[P.PVX2] * dfz) * p[P.LVX] * lmux_v
@@ -299,7 +350,8 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     if mf6:
         muy *= py_mu
     dy = muy * fz
-    kya = _kya(p, fz, fz0p, gy)
+    # MF 5.2's sin factor does not depend on the camber: the load's (MF 6's does)
+    kya = _kya(p, fz, fz0p, gy) if mf6 else _kya_s(p, fz0p, gy, lt[L_KYSIN])
     by = kya / (cy * dy + _EPS * _sign1(dy))
     if mf6:
         svyg = fz * (p[P.PVY3] + p[P.PVY4] * dfz) * gy * p[P.LKYC] * lmuy_v
@@ -331,7 +383,11 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     # --- combined slip: Fy = Gyk Fy0 + SVyk (4.E58-4.E67) ---
     dvyk = (muy * fz * (p[P.RVY1] + p[P.RVY2] * dfz + p[P.RVY3] * gamma)
             * _cos_atan(p[P.RVY4] * alpha))
-    svyk = dvyk * math.sin(p[P.RVY5] * math.atan(p[P.RVY6] * kappa)) * p[P.LVYKA]
+    x = p[P.RVY6] * kappa
+    # sin(2 atan x) = 2 x / (1 + x^2) exactly in arithmetic (within round-off in floating point,
+    # `tests/test_tire.py`); RVY5 = 2 is common (TNO's and MFeval's files), and it spares two libm calls
+    sk = 2.0 * x / (1.0 + x * x) if p[P.RVY5] == 2.0 else math.sin(p[P.RVY5] * math.atan(x))
+    svyk = dvyk * sk * p[P.LVYKA]
     shyk = p[P.RHY1] + p[P.RHY2] * dfz
     eyk = min(p[P.REY1] + p[P.REY2] * dfz, 1.0)
     cyk = p[P.RCY1]
@@ -364,7 +420,8 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     et = min((p[P.QEZ1] + p[P.QEZ2] * dfz + p[P.QEZ3] * dfz * dfz)
              * (1.0 + (p[P.QEZ4] + p[P.QEZ5] * gz) * (2.0 / math.pi) * math.atan(bt * ct * a_t)), 1.0)
     br = p[P.QBZ9] * p[P.LKY] / lmuy_d + p[P.QBZ10] * by * cy
-    cos_a = math.cos(alpha)  # cos(alpha') = V_cx / V_c for forward rolling
+    # cos(alpha') = V_cx / V_c for forward rolling
+    cos_a = _cos_atan(tan_alpha) if (tan_alpha == tan_alpha and alpha == alpha_in) else math.cos(alpha)
     if mf6:
         dr = (fz * r0 * ((p[P.QDZ6] + p[P.QDZ7] * dfz) * p[P.LRES]
                          + ((p[P.QDZ8] + p[P.QDZ9] * dfz) * (1.0 + p[P.PPZ2] * dpi)
@@ -384,7 +441,7 @@ def mf52_forces(p, fz, kappa, alpha, gamma, mu_scale):
     if mf6:
         # Mz' = -t Fy' with Fy' = Gyk Fy0 at zero camber (MF 6: camber acts on Mz through Mzr)
         dy0 = (p[P.PDY1] + p[P.PDY2] * dfz) * lmuy * py_mu * fz
-        by0 = _kya(p, fz, fz0p, 0.0) / (cy * dy0 + _EPS * _sign1(dy0))
+        by0 = _kya_s(p, fz0p, 0.0, lt[L_KYSIN]) / (cy * dy0 + _EPS * _sign1(dy0))
         ay0 = alpha + (p[P.PHY1] + p[P.PHY2] * dfz) * p[P.LHY]
         ey0 = min((p[P.PEY1] + p[P.PEY2] * dfz) * (1.0 - p[P.PEY3] * _sign1(ay0)) * p[P.LEY], 1.0)
         fy0_g0 = _magic(by0, cy, dy0, ey0, ay0) + fz * (p[P.PVY1] + p[P.PVY2] * dfz) * p[P.LVY] * lmuy_v
@@ -401,13 +458,25 @@ def mf52_forces_on(p, side, fz, kappa, alpha, gamma, mu_scale):
     A tire on the side opposite its file's TYRESIDE is mirrored about its x-z plane, as MFeval
     and MF-Tyre do: evaluated at (-alpha, -gamma), with Fy and Mz negated (Fx unchanged). The
     mirror image of a lateral slip or camber is its negative in the tire's own ISO-W axes, so a
-    mirrored pair gives exactly opposite Fy and Mz (bit for bit: negation is exact) for mirrored
-    motions, and the file's conicity and ply-steer offsets cancel across the axle.
+    mirrored pair gives exactly opposite Fy and Mz (bit for bit: negation is exact, as long as
+    the two call sites compile alike under `mf52_forces_at`'s fastmath contraction, which
+    `tests/test_tire.py` checks here; the car's mirror symmetry is tested to round-off) for
+    mirrored motions, and the file's conicity and ply-steer offsets cancel across the axle.
     """
     if side * p[SIDE] < 0.0:
         fx, fy, mz = mf52_forces(p, fz, kappa, -alpha, -gamma, mu_scale)
         return fx, -fy, -mz
     return mf52_forces(p, fz, kappa, alpha, gamma, mu_scale)
+
+
+@njit(cache=True, error_model="numpy")
+def mf52_forces_on_at(p, side, lt, kappa, alpha, gamma, mu_scale, tan_alpha):
+    """`mf52_forces_on` at the load of ``lt`` (`load_terms` of a load Fz > 0), with
+    `mf52_forces_at`'s ``tan_alpha`` (NaN: `mf52_forces_on`'s arithmetic)."""
+    if side * p[SIDE] < 0.0:
+        fx, fy, mz = mf52_forces_at(p, lt, kappa, -alpha, -gamma, mu_scale, -tan_alpha)
+        return fx, -fy, -mz
+    return mf52_forces_at(p, lt, kappa, alpha, gamma, mu_scale, tan_alpha)
 
 
 @njit(cache=True, error_model="numpy")
@@ -443,6 +512,18 @@ def cornering_stiffness(p, fz):
 
 
 @njit(cache=True, error_model="numpy")
+def cornering_stiffness_at(p, lt):
+    """`cornering_stiffness` at the load of ``lt`` (`load_terms`), bit for bit."""
+    return _kya_s(p, lt[L_FZ0P], 0.0, lt[L_KYSIN])
+
+
+@njit(cache=True, error_model="numpy")
+def longitudinal_stiffness_at(lt):
+    """`longitudinal_stiffness` at the load of ``lt`` (`load_terms`), bit for bit."""
+    return lt[L_KXK]
+
+
+@njit(cache=True, error_model="numpy")
 def longitudinal_stiffness(p, fz):
     """Kxk = dFx/dkappa at kappa = -SHx, alpha = 0, N: Fz (PKX1 + PKX2 dfz) exp(PKX3 dfz) LKX."""
     if fz <= 0.0:
@@ -468,8 +549,13 @@ def relaxation_lengths(p, fz):
     """
     if fz <= 0.0:
         return 0.0, 0.0
-    fz = min(fz, p[P.FZMAX])
-    fz0p, dfz = _load(p, fz)
+    return relaxation_lengths_at(p, load_terms(p, fz))
+
+
+@njit(cache=True, error_model="numpy")
+def relaxation_lengths_at(p, lt):
+    """`relaxation_lengths` at the load of ``lt`` (`load_terms` of a load Fz > 0), bit for bit."""
+    fz, fz0p, dfz = lt[L_FZ], lt[L_FZ0P], lt[L_DFZ]
     r0 = p[P.UNLOADED_RADIUS]
     if p[P.PTX1] != 0.0:
         s_k = ((p[P.PTX1] + p[P.PTX2] * dfz) * math.exp(-p[P.PTX3] * dfz) * r0 * (fz / p[P.FNOMIN])
@@ -478,7 +564,7 @@ def relaxation_lengths(p, fz):
         c_x = p[P.LONGITUDINAL_STIFFNESS] * (1.0 + p[P.PCFX1] * dfz + p[P.PCFX2] * dfz * dfz)
         if _mf6(p):
             c_x *= 1.0 + p[P.PCFX3] * _dpi(p)
-        s_k = abs(_kxk(p, fz, dfz)) / max(c_x, _TINY) * p[P.LSGKP]
+        s_k = abs(lt[L_KXK]) / max(c_x, _TINY) * p[P.LSGKP]
     if p[P.PTY1] != 0.0:
         s_a = (p[P.PTY1] * math.sin(2.0 * math.atan(fz / (p[P.PTY2] * fz0p))) * r0 * p[P.LFZO]
                * p[P.LSGAL])
@@ -486,7 +572,7 @@ def relaxation_lengths(p, fz):
         c_y = p[P.LATERAL_STIFFNESS] * (1.0 + p[P.PCFY1] * dfz + p[P.PCFY2] * dfz * dfz)
         if _mf6(p):
             c_y *= 1.0 + p[P.PCFY3] * _dpi(p)
-        s_a = abs(_kya(p, fz, fz0p, 0.0)) / max(c_y, _TINY) * p[P.LSGAL]
+        s_a = abs(_kya_s(p, fz0p, 0.0, lt[L_KYSIN])) / max(c_y, _TINY) * p[P.LSGAL]
     return s_k, s_a
 
 
