@@ -12,7 +12,10 @@ tire is rl (3) and the outside rear rr (4), the outside front fr (2).
 
 from __future__ import annotations
 
+import dataclasses
+import gc
 import os
+import pickle
 import sys
 import threading
 import time
@@ -134,16 +137,45 @@ def figures(res: RunResult, out: Path) -> list[Path]:
 
 
 def _draw(plt, jobs, out: Path) -> None:
-    for name, title, xlabel, ylabel, draw in jobs:
-        f = plt.figure(figsize=(7, 4.2))
-        ax = _ax(f, title, xlabel, ylabel)
-        draw(ax)
-        ax.legend(fontsize=8)
-        # fixed margins: tight_layout measured every label once more per figure, a third of the
-        # drawing time; these fit every figure here (ticks to 5 digits, one-line titles)
-        f.subplots_adjust(left=0.12, right=0.975, bottom=0.12, top=0.92)
-        _save(f, out / name)
+    # One figure and one Axes for all the jobs, emptied between them (`_empty`): a new Axes per
+    # figure made its ticks (three lines and two labels each, ~20 a figure) and its spines anew,
+    # a quarter of the drawing's CPU. The pixels are those of a fresh figure (tests/test_paper.py
+    # compares the files of every order in which they are drawn).
+    f = plt.figure(figsize=(7, 4.2))
+    ax = None
+    try:
+        for name, title, xlabel, ylabel, draw in jobs:
+            if ax is None:
+                ax = _ax(f, title, xlabel, ylabel)
+            else:
+                _empty(ax)
+                ax.set_title(title)
+                ax.set_xlabel(xlabel)
+                ax.set_ylabel(ylabel)
+            draw(ax)
+            ax.legend(fontsize=8)
+            # fixed margins: tight_layout measured every label once more per figure, a third of
+            # the drawing time; these fit every figure here (ticks to 5 digits, one-line titles)
+            f.subplots_adjust(left=0.12, right=0.975, bottom=0.12, top=0.92)
+            _save(f, out / name)
+    finally:
         plt.close(f)
+
+
+def _empty(ax) -> None:
+    """Back to the state `_ax` leaves a new Axes in, keeping its ticks: no artists, no legend,
+    linear scales, automatic limits and aspect, the colour cycle from its start."""
+    for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts, *ax.images]:
+        artist.remove()
+    legend = ax.get_legend()
+    if legend is not None:
+        legend.remove()
+    ax.set_xscale("linear")
+    ax.set_yscale("linear")
+    ax.set_aspect("auto", adjustable="box")
+    ax.set_prop_cycle(None)
+    ax.relim()
+    ax.autoscale(enable=True)
 
 
 def _draw_all(plt, jobs, out: Path) -> None:
@@ -152,7 +184,8 @@ def _draw_all(plt, jobs, out: Path) -> None:
     Drawing (FreeType text, Agg, PNG encoding) is most of `vsvd-mj paper` after the simulation
     and each figure is independent: a child forked from this process (matplotlib already
     imported, copy-on-write, no second interpreter) draws every other figure while this one
-    draws the rest, so on two cores the figures take about half the wall time for ~2 % more CPU.
+    draws the rest, so on two idle cores the figures take about half the wall time, for ~0.1 s more
+    CPU (its first figure, copy-on-write faults).
     Each file is written by exactly one process, atomically, with the same code: the same bytes.
     The process has no threads to lose in the fork (one BLAS thread, `vsvd_mj/__init__.py`;
     numba and MuJoCo start none here). Where fork is missing, or the child fails, this process
@@ -331,26 +364,119 @@ def main(out: str | Path, strut_model: str | None = None, scenario: str | Path |
          progress=None) -> dict:
     """Run the paper scenario (or ``scenario``), write its data, figures and report.
 
-    Returns the timings (s) and the result."""
+    The figures are drawn by a process forked before the simulation (`_Drawer`), which imports
+    matplotlib while this one simulates; where that is not possible, here. Returns the timings
+    (s) and the result."""
     from .output import ensure_out_dir
 
     sc = paper_scenario(strut_model, scenario)
     out = ensure_out_dir(out)
-    t0 = time.perf_counter()
+    drawer = _Drawer.start()
     try:
-        res = run(sc, progress=progress)
-    except Interrupted as e:  # the rows it had, marked; no figures of a partial run
-        if e.partial is not None:
-            e.partial.write(out)
-        raise
-    t1 = time.perf_counter()
-    res.write(out)
-    try:
-        figures(res, out)
-        write_text_atomic(out / "report.md", report(res, sc.strut_model))
-    except Interrupted as e:  # the run's data are whole; the figures each whole or not there
-        e.detail = e.detail or f"after the simulation: the CSVs and summary.json in {out}/ are complete, not every " \
-                               "figure or report.md is"
-        raise
+        t0 = time.perf_counter()
+        try:
+            res = run(sc, progress=progress)
+        except Interrupted as e:  # the rows it had, marked; no figures of a partial run
+            if e.partial is not None:
+                e.partial.write(out)
+            raise
+        t1 = time.perf_counter()
+        drawer.send(res, out)  # it draws while this process writes the data and the report
+        res.write(out)
+        try:
+            write_text_atomic(out / "report.md", report(res, sc.strut_model))
+            if not drawer.wait():
+                figures(res, out)
+        except Interrupted as e:  # the run's data are whole; the figures each whole or not there
+            e.detail = e.detail or f"after the simulation: the CSVs and summary.json in {out}/ are complete, not " \
+                                   "every figure or report.md is"
+            raise
+    finally:
+        drawer.close()
     t2 = time.perf_counter()
     return {"simulation": t1 - t0, "figures": t2 - t1, "result": res}
+
+
+class _Drawer:
+    """A child process, forked before the simulation, that draws the figures once it has the result.
+
+    Importing matplotlib (~0.3 s of CPU) and drawing the twelve figures are most of `vsvd-mj
+    paper` after the simulation and need nothing from it but its result. The child imports
+    matplotlib while this process simulates (the second core), then receives the `RunResult`
+    through a pipe (pickled, ~4 MB, ~10 ms) and draws with `figures` (which forks once more, so
+    two processes draw). Where fork is missing, this process has threads, or the child fails,
+    `wait` returns False and the caller draws here: the same code, the same bytes.
+    """
+
+    def __init__(self, pid: int = 0, fd: int | None = None):
+        self.pid, self.fd, self.sent = pid, fd, False
+
+    @classmethod
+    def start(cls) -> _Drawer:
+        if not hasattr(os, "fork") or threading.active_count() > 1:
+            return cls()
+        r, w = os.pipe()
+        pid = _fork(lambda: _drawer_child(r, w))
+        os.close(r)
+        if pid == 0:
+            os.close(w)
+            return cls()
+        return cls(pid, w)
+
+    def send(self, res: RunResult, out: Path) -> None:
+        """Send the result to the child, which then draws the figures into `out`."""
+        if self.fd is None:
+            return
+        fd, self.fd = self.fd, None
+        try:
+            # the figures need the variants' columns only (the tire is not picklable)
+            data = pickle.dumps((dataclasses.replace(res, tire=None), Path(out)),
+                                protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, TypeError, AttributeError):
+            os.close(fd)  # the child reads end-of-file and leaves; `wait` says nothing was drawn
+            return
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            self.sent = True
+        except OSError:  # the child is gone (its message is on stderr); `wait` says so
+            pass
+
+    def wait(self) -> bool:
+        """Wait for the child; True if it drew every figure (sent, and it exited 0)."""
+        return self._wait() == 0 and self.sent
+
+    def _wait(self) -> int | None:
+        if not self.pid:
+            return None
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = 0
+        return os.WEXITSTATUS(status) if os.WIFEXITED(status) else None
+
+    def close(self) -> None:
+        """Without a result sent (an interrupt, an error): the child reads end-of-file and leaves."""
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        self._wait()
+
+
+def _drawer_child(r: int, w: int) -> None:
+    os.close(w)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # the import this child exists to do early
+
+    # matplotlib's objects live until this child exits: frozen, no collection walks them; and
+    # the drawing runs without the collector (~5 % of its CPU in collections that free little
+    # before the child exits: the figures' cycles, a few MB each, go with the process)
+    gc.freeze()
+    gc.disable()
+
+    with os.fdopen(r, "rb") as f:
+        try:
+            res, out = pickle.load(f)
+        except EOFError:  # the parent sent nothing: no figures wanted
+            return
+    figures(res, out)
