@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..output import atomic_path
-from .grid import PAPER_POINT, TRADEOFF, VARIANTS
+from .grid import PAPER_POINT, VARIANTS, default_front_share, family
 
 STRUT_COLORS = {"chain": "tab:blue", "chain-yield": "tab:orange", "equivalent": "tab:green"}
 SPEED_STYLES = {60.0: "--", 80.0: "-", 100.0: ":"}
@@ -127,7 +127,7 @@ def _draw_tradeoff(plt, rows, out: Path) -> Path:
     from .report import NEAR_LIMIT
 
     ix = {(r["strut_model"], r["speed_kph"], r["brake_max"], r["amplitude"], r["variant"]): r for r in rows}
-    order = sorted(["coordinated", *TRADEOFF], key=lambda n: TRADEOFF.get(n, 0.505))
+    order = family()
     fig, ax = plt.subplots(figsize=(8, 5.5))
     seen = set()
     for (m, v, b, a, name), u in ix.items():
@@ -153,7 +153,7 @@ def _draw_tradeoff(plt, rows, out: Path) -> Path:
     ax.set_xlabel("min F_z rl − dyc's (N)")
     ax.set_ylabel("RMS error − best of dyc, dyc_onoff (10⁻³ rad/s)")
     ax.set_title("(d) The coordinated family at the near-limit points: front_share off → 0.52 "
-                 "(dot: the default 0.505)", fontsize=9)
+                 f"(dot: the default {default_front_share():g})", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -11,12 +11,14 @@ limit, named ``<variant>@<limit>``.
 from __future__ import annotations
 
 import copy
+import inspect
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .. import registry
 from ..errors import VsvdInputError
 from ..scenario import ROOT, STRUT_MODELS, Scenario, parse_scenario, read_toml
 
@@ -24,11 +26,26 @@ BASE_SCENARIO = ROOT / "scenarios" / "paper_step_steer.toml"
 VARIANTS = ("desired", "uncontrolled", "onoff", "dyc", "dyc_onoff", "coordinated")
 """The paper's variants and the coordinated controller, at every point (the figures' lines)."""
 TRADEOFF = {"coordinated_share_off": 0.0, "coordinated_share_0.51": 0.51, "coordinated_share_0.52": 0.52}
-"""The coordinated controller's family beside its default (front_share 0.505): the target front share
-χ* of the lateral load transfer (0: the front never stiffened in understeer). Run at every point, so
-that study.md can show the goal's two halves trading against each other along it."""
+"""The coordinated controller's family beside its default (`default_front_share`): the target front
+share χ* of the lateral load transfer (0: the front never stiffened in understeer). Run at every
+point, so that study.md can show the goal's two halves trading against each other along it."""
 ROW_VARIANTS = (*VARIANTS, *TRADEOFF)
 """Every variant of every point, in row order."""
+
+
+def default_front_share() -> float:
+    """The target χ* of the `coordinated` controller as registered, when a scenario gives none: its
+    own ``front_share`` default (read from the factory, so the number lives with the controller)."""
+    factory = registry.resolve(registry.CONTROLLERS, "coordinated")
+    return float(inspect.signature(factory).parameters["front_share"].default)
+
+
+def family() -> list[str]:
+    """The coordinated family's variant names (TRADEOFF and the default "coordinated") in χ* order."""
+    share = {"coordinated": default_front_share(), **TRADEOFF}
+    return sorted(share, key=share.__getitem__)
+
+
 BRAKING = {"dyc": ["dyc"], "dyc_onoff": ["dyc", "onoff"], "coordinated": ["coordinated"],
            **{name: ["coordinated"] for name in TRADEOFF}}
 """The variants whose controllers brake, with their controller lists; the brake limit is their option."""

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 
-from .grid import PAPER_POINT, ROW_VARIANTS, TRADEOFF, StudyGrid
+from .grid import PAPER_POINT, ROW_VARIANTS, TRADEOFF, StudyGrid, default_front_share
+from .grid import family as grid_family
 
 NEAR_LIMIT = (0.75, 0.96)
 """Near-limit points: the uncontrolled car's inside rear tire uses this fraction of its peak lateral
@@ -171,10 +172,10 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
           + ", ".join(f"{sum(met(p, 'coordinated') for p in ps)} of {len(ps)} at {b:g} N" for b, ps in by_brake.items())
           + ")."]
     # --- the trade-off along the family ---
-    family = ["coordinated_share_off", "coordinated", *(n for n in TRADEOFF if n != "coordinated_share_off")]
-    family = [n for n in family if near and (*near[0], n) in ix]
+    family = [n for n in grid_family() if near and (*near[0], n) in ix]
     if near and len(family) > 1:
-        share = {"coordinated": "0.505 (default)", **{n: (f"{x:g}" if x > 0 else "off") for n, x in TRADEOFF.items()}}
+        share = {"coordinated": f"{default_front_share():g} (default)",
+                 **{n: (f"{x:g}" if x > 0 else "off") for n, x in TRADEOFF.items()}}
         L += ["", "## The goal's two halves along the coordinated family", "",
               "The same controller with other targets χ* for the front's share of the lateral load transfer "
               "(off: the front is never stiffened in understeer). A higher χ* moves load transfer to the "
