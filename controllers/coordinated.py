@@ -11,20 +11,31 @@ Meanwhile the DYC brakes a single tire, capped at brake_max, whatever that tire 
 
 This controller designs both from the same physics, every control period:
 
-1. **Yaw moment.** ΔM_z from the fuzzy DYC's surface on Δω_r and its rate (`FuzzyDYC`, same
-   reference, same rule base). Its output scale comes from the yaw dynamics, not from the brake
-   limit: a saturated output is the moment I_z·Δω/τ that takes out the largest error the fuzzy
-   inputs resolve (Δω = 1/gain_error = 0.05 rad/s) in one yaw time constant τ = 0.1 s, about
-   896 N m for the test car (the DYC's brake_max·track/2 is 690 N m at 1000 N but triples at
-   3000 N, so its loop gain moves with the actuator limit).
+1. **Yaw moment: the fuzzy surface plus integral action.** ΔM_z = M_PD + M_I. M_PD is the fuzzy
+   DYC's surface on Δω_r and its rate (`FuzzyDYC`, same reference, same rule base), zero inside the
+   deadband. Its output scale comes from the yaw dynamics, not from the brake limit: a saturated
+   output is the moment I_z·Δω/τ that takes out the largest error the fuzzy inputs resolve
+   (Δω = 1/gain_error = 0.05 rad/s) in one yaw time constant τ = 0.1 s, about 896 N m for the test
+   car (the DYC's brake_max·track/2 is 690 N m at 1000 N but triples at 3000 N, so its loop gain
+   moves with the actuator limit). A steady turn needs a steady corrective moment, which a
+   proportional surface can only hold with a standing error (K_p·Δω = M): about 0.006 rad/s at
+   80 km/h near the limit, a fifth of the RMS error against the desired vehicle. The integral
+   M_I = −K_p/T_i ∫Δω_r dt supplies it at zero error, K_p being the surface's slope at the origin
+   (moment per rad/s). T_i (``integral_time``, 1.1 s) is two periods of the body's roll mode, so
+   the integrated moment, and the lateral acceleration it wins, build after the roll transient.
+   Anti-windup: it integrates no further into a moment the brakes do not deliver (allocation
+   limits), is clamped at the brakes' authority brake_max·(t_f + t_r)/2 and is released over one
+   ``dwell`` on a straight (δ = 0).
 2. **Brake allocation over the tires with longitudinal capacity.** The friction ellipse gives each
    tire's remaining braking capacity F_x,cap = μ_x·F_z·sqrt(1 − (F_y/(μ_y·F_z))²) from the measured
-   F_z and F_y. In understeer the moment is put first on the inside rear tire (braking it also
-   lowers the rear lateral force, which yaws the car the same way), then on the inside front; in
-   oversteer on the outside front only (braking the outside rear would cost rear lateral force,
-   i.e. more oversteer). The first tire gets at most brake_max, past its ellipse if need be (what
-   it then loses in lateral force yaws the car the same way); the inside front at most
-   min(brake_max, its capacity).
+   F_z and F_y. The side follows the sign of ΔM_z: a moment towards the turn (understeer) is put
+   first on the inside rear tire (braking it also lowers the rear lateral force, which yaws the
+   car the same way), then on the inside front; a moment out of the turn brakes the outside front
+   only (braking the outside rear would cost rear lateral force, i.e. more oversteer), and only
+   when Table 1 says oversteer (|Δω_r| past the deadband, the car yawing more than its
+   reference): an integral moment that has slightly overshot is let go, not braked against. The
+   first tire gets at most brake_max, past its ellipse if need be (what it then loses in lateral
+   force yaws the car the same way); the inside front at most min(brake_max, its capacity).
 3. **Front damper current by feedback on the measured split of the lateral load transfer.**
    In a turn the outside tires gain what the inside ones lose; each axle's share of that transfer
    is set by its roll stiffness (paper Eq. 11-14), and the controller measures it directly from
@@ -33,27 +44,35 @@ This controller designs both from the same physics, every control period:
    (μ(F_z) = μ_0 + μ'·F_z, μ' < 0), an axle's lateral capacity Σμ(F_z)F_z loses 2|μ'|d² to its
    transfer d, so the equal split χ = ½ maximises the two axles' total capacity, and moving a
    little transfer to the front (χ slightly above ½) costs total capacity only at second order,
-   4|μ'|D²(χ − ½)², while it loads the inside rear tire at first order, D·(χ − χ_passive).
-   What it does cost at first order is yaw balance: the front axle (the one at its limit in
-   understeer) loses 4|μ'|d_f per newton moved, i.e. the understeer front stiffening is known
-   for. So in understeer the front current integrates the share error toward a target just
-   above ½ (``front_share``, 0.505: half a percent of the transfer; at the study's near-limit
-   points it raises the inside rear's minimum by 7-9 N on `chain-yield` and `equivalent`, about
-   what the larger yaw-dynamics gain of step 1 buys in tracking, at 3-4e-5 rad/s of RMS yaw-rate
-   error per newton moved; `study.md` runs the family around it), and never beyond current_on.
-   The feedback is on the measured share, not on a current, because how much load a current
-   moves depends on the strut: `equivalent` moves it at once and holds it,
-   `chain-yield` holds it below the damper's yield force, the viscous `chain` only delays it (it
-   creeps back with τ = c/k2), so on `chain` the integrator ends up adding front damping, which
-   acts in the roll transient. The integrator closes a share error of 0.1 over the whole current
-   range in ``share_time`` (half a roll period, so it acts within the roll transient) and is
-   released over one ``dwell`` when the situation leaves understeer. In oversteer the front is
-   stiffened fully (current_on, held at least ``dwell``): moving load transfer to the front
-   lowers the front axle's capacity against the rear's (less oversteer) and loads the outside
-   front tire, the one that brakes. The rear is never stiffened: that moves load transfer to the
-   rear, unloading the inside rear tire in understeer and adding oversteer in oversteer.
-   A full switch is held for at least ``dwell``, one roll period: switching faster rings the
-   body in roll, and each rebound unloads the inside rear tire.
+   4|μ'|D²(χ − ½)², while it loads the inside rear tire at first order. It still costs the front
+   axle (the one at its limit in understeer) 4|μ'|d_f per newton moved: the understeer front
+   stiffening is known for, which the integral moment of step 1 now takes out.
+   - *Target.* While the car needs a moment towards the turn, the front current integrates the
+     share error towards χ* = χ_b + (1 − χ_b)·f. χ_b (``front_share``, 0.505) is half a percent of
+     the transfer above the equal split. f is the fraction of the lateral acceleration the
+     integral moment added: it removed the standing error Δω_P, the error at which the fuzzy
+     surface alone would ask for M_I (`standing_error`, the surface inverted), so it added v·Δω_P
+     of a_y (f = v·Δω_P/|a_y|, at most 1). All lateral load transfer grows with a_y, so the front
+     taking the fraction f of it keeps the rear's transfer, and the inside rear's load, where the
+     turn without integral action left them: tracking is bought with load moved to the axle that
+     can spare it, not with the inside rear's load. About 0.01 at the study's near-limit points
+     (f ≈ 2 %), i.e. χ* ≈ 0.515.
+   - *Loop.* The feedback is on the measured share, not on a current, because how much load a
+     current moves depends on the strut: `equivalent` moves it at once and holds it,
+     `chain-yield` holds it below the damper's yield force, the viscous `chain` only delays it (it
+     creeps back with τ = c/k2), so on `chain` the integrator ends up adding front damping, which
+     acts in the roll transient. The integrator closes a share error of 0.1 over the whole current
+     range in ``share_time`` (half a roll period, so it acts within the roll transient) and is
+     released over one ``dwell`` when the car no longer needs an inward moment (a full release
+     faster than one roll period rings the body in roll, and each rebound unloads the inside rear
+     tire).
+   - *Oversteer* is left to the outside-front brake: the dampers are released. Table 2's full
+     front stiffening in oversteer was tried here: at the friction limit (100 km/h, 0.04 rad on
+     `equivalent`) the integral moment takes the car a little past its reference, the switch moves
+     χ to 0.6, and its release, however slow, drops the inside rear's minimum by 110 N; on the
+     steer-reversal scenario it lowered the oversteer measure by only 0.002 rad/s.
+   The rear is never stiffened: that moves load transfer to the rear, unloading the inside rear
+   tire in understeer and adding oversteer in oversteer.
 
 Only the public protocol (`vsvd_mj.control`) is used: measured F_z and F_y per tire, yaw rate,
 δ and v_x. The friction coefficients μ_x(F_z), μ_y(F_z) of the ellipse are the tire's peak at
@@ -62,7 +81,7 @@ the scenario's tire file times its road μ), so another tire file or road is hon
 Signs ISO 8855; corners fl, fr, rl, rr.
 
 One compiled core (`coordinated_core`, on the packed Measurement, state and parameters, calling
-the fuzzy DYC's `dyc_core` for ΔM_z) is both ``update`` and the kernel of ``compiled()``, so the
+the fuzzy DYC's `dyc_core` for M_PD) is both ``update`` and the kernel of ``compiled()``, so the
 Python and the compiled loop agree bit for bit; `braking_capacity` and `allocate` are its parts
 for Python callers.
 """
@@ -82,10 +101,11 @@ from vsvd_mj.control import (
     C_DMZ,
     C_SET_BRAKE,
     C_SET_CURRENT,
+    M_AY,
     M_DELTA,
     M_FY,
     M_FZ,
-    M_T,
+    M_VX,
     N_CMD,
     N_MEAS,
     Command,
@@ -98,7 +118,12 @@ from vsvd_mj.control import (
 from vsvd_mj.errors import VsvdInputError, check_range
 
 from . import reject_unknown_options
-from .fuzzy_dyc import S_ERROR, S_SITUATION, FuzzyDYC, FuzzyDYCOptions, dyc_core
+from .fuzzy_dyc import P_GAIN_E as DYC_GAIN_E
+from .fuzzy_dyc import P_NE as DYC_NE
+from .fuzzy_dyc import P_NR as DYC_NR
+from .fuzzy_dyc import P_SCALE as DYC_SCALE
+from .fuzzy_dyc import P_SURFACE as DYC_SURFACE
+from .fuzzy_dyc import S_ERROR, S_SITUATION, FuzzyDYC, FuzzyDYCOptions, dyc_core, lookup
 from .situation import FL, FR, RL, RR, Situation
 
 YAW_TIME_CONSTANT = 0.1
@@ -113,8 +138,6 @@ CORNERING_TRANSFER = 0.1
 """Lateral load transfer d_f + d_r, as a fraction of the mean static tire load, below which the
 front share χ is not measured (a straight or a gentle turn: χ would divide by almost nothing)."""
 
-_TIME_EPS = 1e-9
-"""s: absorbs the rounding of control instants in the dwell test."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,21 +147,27 @@ class CoordinatedOptions:
     brake_max: float = 1000.0
     """Largest brake force on any one tire, N (the paper's limit, per tire)."""
     current_on: float = 2.0
-    """Largest front damper current, A (oversteer; the ceiling of the share feedback)."""
+    """Largest front damper current, A (the ceiling of the share feedback)."""
     current_off: float = 0.0
     """Damper current of a soft axle, A (the rear always; the front when nothing asks for more)."""
     front_share: float = 0.505
-    """Target front share χ* of the lateral load transfer in understeer, -: half a percent above the
-    equal split ½ that maximises the axles' total lateral capacity (module docstring, step 3)."""
+    """Base χ_b of the target front share of the lateral load transfer in understeer, -: half a
+    percent above the equal split ½ that maximises the axles' total lateral capacity; the target
+    adds the share of the transfer the integral moment brings (module docstring, step 3). 0: the
+    front is never stiffened."""
     share_time: float = 0.275
     """Time, s, in which a share error of SHARE_ERROR_SPAN drives the front current over its whole
     range: half a roll period (1.82 Hz), so the feedback acts within the roll transient."""
     dwell: float = 0.55
-    """Minimum time a full switch (oversteer) is held, and the time the understeer current takes to
-    be released, s: one period of the body's roll mode (1.82 Hz), so that a release does not ring
+    """Time the front current (and, on a straight, the integral moment) takes to be released from
+    its full range, s: one period of the body's roll mode (1.82 Hz), so that a release does not ring
     the body and unload the inside rear tire on the rebound."""
     deadband: float = 0.002
-    """|Δω_r| below which nothing acts, rad/s (the DYC's)."""
+    """|Δω_r| below which the fuzzy surface gives no moment and oversteer is not declared, rad/s
+    (the DYC's); the integral moment acts through it."""
+    integral_time: float = 1.1
+    """Integral time T_i of the yaw moment, s: two roll periods (module docstring, step 1);
+    inf: no integral action (the fuzzy surface alone, and the target front share stays χ_b)."""
 
     def __post_init__(self):
         for name, lo in (("brake_max", 0.0), ("current_on", 0.0), ("current_off", 0.0), ("front_share", 0.0),
@@ -148,6 +177,8 @@ class CoordinatedOptions:
             if not math.isfinite(v):
                 raise VsvdInputError(f"{getattr(self, name)!r} is not finite", key=name)
             object.__setattr__(self, name, v)
+        object.__setattr__(self, "integral_time", check_range(self.integral_time, 0.0, math.inf, lo_open=True,
+                                                              key="integral_time", unit="s"))
 
 
 @njit(cache=True)
@@ -240,22 +271,64 @@ def rear_load_shortfall(f_brake: float, fz: float, fy: float, mu_x: float, mu_y:
     return math.hypot(f_brake / mu_x, fy / mu_y) - max(fz, 0.0)
 
 
+@njit(cache=True)
+def _standing_error(dyc_params, moment):
+    # |Δω_r| (rad/s) at which the surface alone, at zero rate, gives |moment|: its error column inverted
+    # piecewise linearly on the negative side (a negative error asks for a positive moment)
+    ne, nr = int(dyc_params[DYC_NE]), int(dyc_params[DYC_NR])
+    e_axis = dyc_params[DYC_SURFACE:DYC_SURFACE + ne]
+    r_axis = dyc_params[DYC_SURFACE + ne:DYC_SURFACE + ne + nr]
+    values = dyc_params[DYC_SURFACE + ne + nr:DYC_SURFACE + ne + nr + ne * nr]
+    j = 0
+    while j < nr - 1 and r_axis[j] < 0.0:
+        j += 1
+    u = abs(moment) / dyc_params[DYC_SCALE]
+    i = 0
+    while i < ne - 1 and e_axis[i + 1] < 0.0:
+        i += 1  # e_axis[i + 1] is the last knot below zero, e_axis[i + 2] zero or above
+    k = i + 1 if e_axis[i + 1] < 0.0 else i
+    # walk from zero outwards: knot k + 1 (>= 0) towards 0 (the universe's edge)
+    e_prev, u_prev = 0.0, 0.0
+    for m in range(k, -1, -1):
+        e_m, u_m = e_axis[m], values[m * nr + j]
+        if u_m >= u:
+            w = (u - u_prev) / (u_m - u_prev) if u_m > u_prev else 0.0
+            return abs(e_prev + w * (e_m - e_prev)) / dyc_params[DYC_GAIN_E]
+        e_prev, u_prev = e_m, u_m
+    return abs(e_axis[0]) / dyc_params[DYC_GAIN_E]  # saturated: the universe's edge
+
+
+def standing_error(dyc: FuzzyDYC, moment: float) -> float:
+    """The yaw-rate error, rad/s, at which the DYC's surface alone (zero error rate) asks for
+    ``moment`` (N m, either sign): the standing error an integral moment of that size removes."""
+    return float(_standing_error(dyc.params, float(moment)))
+
+
 # packed state: the controller's own, then the fuzzy DYC's; parameters likewise (the DYC's last: their
 # length depends on its control surface)
-S_FRONT, S_OS_ON, S_SINCE, S_CHI, S_SHORTFALL, S_SITUATION_C, S_ERROR_C = range(7)
+S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C = range(7)
 N_OWN_STATE = 7
-(P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_DWELL, P_TRACK_F, P_TRACK_R,
- P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT) = range(15)
-N_OWN_PARAMS = 15
+(P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_TRACK_F, P_TRACK_R,
+ P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_DEADBAND, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE) = range(19)
+N_OWN_PARAMS = 19
 
 
 @njit(cache=True)
 def coordinated_core(meas, state, params, cmd):
     """One control period of `CoordinatedController` on packed vectors (module docstring, steps 1-3)."""
     dyc_state = state[N_OWN_STATE:]
-    dyc_core(meas, dyc_state, params[N_OWN_PARAMS:], cmd)  # ΔM_z, ω_rd, Δω_r; its brake is replaced
-    situation = int(dyc_state[S_SITUATION])
-    delta, t = meas[M_DELTA], meas[M_T]
+    dyc_core(meas, dyc_state, params[N_OWN_PARAMS:], cmd)  # M_PD, ω_rd, Δω_r; its brake is replaced
+    situation = int(dyc_state[S_SITUATION])  # Table 1, with the deadband
+    delta, e = meas[M_DELTA], dyc_state[S_ERROR]
+    turn = 1.0 if delta > 0.0 else -1.0  # the sign of a moment towards the turn
+    # step 1: the surface outside the deadband, plus the integral moment
+    dmz = (cmd[C_DMZ] if abs(e) >= params[P_DEADBAND] else 0.0) + state[S_MI]
+    # step 2: the side from the moment's sign; outward only for a car that truly oversteers
+    side = 0
+    if delta != 0.0 and dmz != 0.0:
+        side = 1 if dmz * turn > 0.0 else 2
+        if side == 2 and situation != 2:
+            side = 0
     cap = np.empty(4)
     mux = np.empty(4)
     muy = np.empty(4)
@@ -264,36 +337,60 @@ def coordinated_core(meas, state, params, cmd):
         mux[k] = params[P_MUX0] + params[P_MUX1] * fz
         muy[k] = params[P_MUY0] + params[P_MUY1] * fz
         cap[k] = _capacity(meas[M_FZ + k], meas[M_FY + k], mux[k], muy[k])
-    _allocate_into(cmd[C_BRAKE:C_BRAKE + 4], cmd[C_DMZ], situation, delta, cap, params[P_TRACK_F],
+    _allocate_into(cmd[C_BRAKE:C_BRAKE + 4], dmz, side, delta, cap, params[P_TRACK_F],
                    params[P_TRACK_R], params[P_BRAKE_MAX])
     cmd[C_SET_BRAKE] = 1.0
-    # oversteer: the front fully stiff, the switch held at least one dwell either way
-    want_os = 1.0 if situation == 2 else 0.0
-    if want_os != state[S_OS_ON] and t - state[S_SINCE] >= params[P_DWELL] - _TIME_EPS:
-        state[S_OS_ON] = want_os
-        state[S_SINCE] = t
-    chi, transfer, shortfall = math.nan, 0.0, 0.0
-    if situation == 1:
+    cmd[C_DMZ] = dmz
+    # the integral moment: released on a straight; else integrated, but not further into a moment the
+    # brakes do not deliver (a left tire's brake yaws the car anticlockwise, ISO 8855)
+    if delta == 0.0:
+        step = params[P_MI_RELEASE] * params[P_DT]
+        state[S_MI] = max(state[S_MI] - step, 0.0) if state[S_MI] > 0.0 else min(state[S_MI] + step, 0.0)
+    else:
+        got = 0.5 * params[P_TRACK_F] * (cmd[C_BRAKE + FL] - cmd[C_BRAKE + FR]) \
+            + 0.5 * params[P_TRACK_R] * (cmd[C_BRAKE + RL] - cmd[C_BRAKE + RR])
+        rate = -params[P_KI] * e
+        if not (abs(got) < abs(dmz) - 1e-9 and rate * dmz > 0.0):
+            state[S_MI] = min(max(state[S_MI] + rate * params[P_DT], -params[P_MI_MAX]), params[P_MI_MAX])
+    # step 3: the front share, fed back while the car needs a moment towards the turn
+    chi, transfer, shortfall, target = math.nan, 0.0, 0.0, math.nan
+    if side == 1:
         rear = RL if delta > 0.0 else RR
         # the brake force this tire is asked for before its capacity limits it (a diagnostic)
-        asked = min(abs(cmd[C_DMZ]) / (0.5 * params[P_TRACK_R]), params[P_BRAKE_MAX])
+        asked = min(abs(dmz) / (0.5 * params[P_TRACK_R]), params[P_BRAKE_MAX])
         shortfall = rear_load_shortfall(asked, meas[M_FZ + rear], meas[M_FY + rear], mux[rear], muy[rear])
         chi, transfer = _front_share(delta, meas[M_FZ + FL], meas[M_FZ + FR], meas[M_FZ + RL], meas[M_FZ + RR])
-    if transfer > params[P_MIN_TRANSFER]:  # understeer in a turn: integrate the share error
-        state[S_FRONT] = min(max(state[S_FRONT] + params[P_SHARE_GAIN] * (params[P_SHARE] - chi) * params[P_DT],
+    if transfer > params[P_MIN_TRANSFER]:
+        target = params[P_SHARE]
+        if target > 0.0:
+            # the fraction of a_y the integral moment added: v·Δω_P, Δω_P the standing error it removed
+            ay = abs(meas[M_AY])
+            added = abs(meas[M_VX]) * _standing_error(params[N_OWN_PARAMS:], max(state[S_MI] * turn, 0.0))
+            f = min(added / ay, 1.0) if ay > 0.0 else 0.0
+            target += (1.0 - target) * f
+        state[S_FRONT] = min(max(state[S_FRONT] + params[P_SHARE_GAIN] * (target - chi) * params[P_DT],
                                  params[P_OFF]), params[P_ON])
     else:  # released over one dwell, so that the body does not ring in roll
         state[S_FRONT] = max(state[S_FRONT] - params[P_RELEASE] * params[P_DT], params[P_OFF])
-    front = params[P_ON] if state[S_OS_ON] != 0.0 else state[S_FRONT]
     cmd[C_SET_CURRENT] = 1.0
-    cmd[C_CURRENT] = front
-    cmd[C_CURRENT + 1] = front
+    cmd[C_CURRENT] = state[S_FRONT]
+    cmd[C_CURRENT + 1] = state[S_FRONT]
     cmd[C_CURRENT + 2] = params[P_OFF]
     cmd[C_CURRENT + 3] = params[P_OFF]
     state[S_CHI] = chi
+    state[S_TARGET] = target
     state[S_SHORTFALL] = shortfall
     state[S_SITUATION_C] = situation
-    state[S_ERROR_C] = dyc_state[S_ERROR]
+    state[S_ERROR_C] = e
+
+
+def surface_gain(dyc: FuzzyDYC) -> float:
+    """K_p, N m per rad/s: the moment the DYC's surface gives per unit yaw-rate error at the origin
+    (zero rate), from its first grid cells either side of zero (exact for the bilinear table)."""
+    axis = dyc.surface.error_axis
+    h = float(np.min(np.abs(axis[axis != 0.0])))
+    slope = (float(lookup(dyc.surface, -h, 0.0)) - float(lookup(dyc.surface, h, 0.0))) / (2.0 * h)
+    return dyc.options.moment_scale * dyc.options.gain_error * slope
 
 
 def _kernel_py(meas, state, n_state, params, n_params, cmd):
@@ -307,15 +404,16 @@ def _kernel():
 
 
 class CoordinatedController:
-    """Fuzzy yaw moment, brakes allocated over the tires' friction ellipses, front dampers by the
-    measured load-transfer split.
+    """Fuzzy yaw moment with integral action, brakes allocated over the tires' friction ellipses,
+    front dampers by the measured load-transfer split.
 
     ``CoordinatedController(info, *, brake_max=1000, current_on=2, current_off=0, front_share=0.505,
-    share_time=0.275, dwell=0.55, deadband=0.002, **dyc_options)``: the remaining options go to the
-    fuzzy DYC that gives ΔM_z (gains, rule base; see `FuzzyDYC`). ``info`` must carry the tire's
-    peak friction (`VehicleInfo.peak_friction`). Returns Command(brake_force, current, yaw_rate_ref,
-    dmz) with the extra diagnostics ``situation``, ``front_current`` (A), ``front_share`` (χ, NaN when
-    not measured) and ``rear_shortfall`` (N).
+    share_time=0.275, dwell=0.55, deadband=0.002, integral_time=1.1, **dyc_options)``: the remaining
+    options go to the fuzzy DYC whose surface gives M_PD (gains, rule base; see `FuzzyDYC`). ``info``
+    must carry the tire's peak friction (`VehicleInfo.peak_friction`). Returns Command(brake_force,
+    current, yaw_rate_ref, dmz = M_PD + M_I) with the extra diagnostics ``situation`` (Table 1),
+    ``front_current`` (A), ``front_share`` (χ, NaN when not measured), ``share_target`` (χ*, NaN
+    when not fed back), ``integral_moment`` (M_I, N m), ``rear_shortfall`` (N) and ``yaw_rate_error``.
     """
 
     _D = CoordinatedOptions
@@ -323,7 +421,7 @@ class CoordinatedController:
     def __init__(self, info: VehicleInfo, *, brake_max: float = _D.brake_max, current_on: float = _D.current_on,
                  current_off: float = _D.current_off, front_share: float = _D.front_share,
                  share_time: float = _D.share_time, dwell: float = _D.dwell, deadband: float = _D.deadband,
-                 **dyc_options):
+                 integral_time: float = _D.integral_time, **dyc_options):
         own = set(CoordinatedOptions.__dataclass_fields__)
         dyc_allowed = {"gain_error", "gain_rate", "moment_scale", "rate_filter_tau", "bounded",
                        "grid_subdivisions", "universes", "sets", "rules"}
@@ -332,7 +430,7 @@ class CoordinatedController:
         self.info = info
         self.options = CoordinatedOptions(brake_max=brake_max, current_on=current_on, current_off=current_off,
                                           front_share=front_share, share_time=share_time, dwell=dwell,
-                                          deadband=deadband)
+                                          deadband=deadband, integral_time=integral_time)
         o = self.options
         for name in ("current_on", "current_off"):
             check_range(getattr(o, name), 0.0, float(info.current_max), key=name, unit="A (0 to info.current_max)")
@@ -348,9 +446,13 @@ class CoordinatedController:
         share_gain = (o.current_on - o.current_off) / (SHARE_ERROR_SPAN * o.share_time)  # A/s per unit χ
         release = (o.current_on - o.current_off) / o.dwell if o.dwell > 0.0 else math.inf  # A/s
         (mux0, mux1), (muy0, muy1) = info.peak_mu_x, info.peak_mu_y
+        self.kp = surface_gain(self.dyc)
+        ki = self.kp / o.integral_time  # 0 for integral_time = inf
+        mi_max = o.brake_max * 0.5 * (info.track_front + info.track_rear)  # N m: both inside brakes at brake_max
+        mi_release = mi_max / o.dwell if o.dwell > 0.0 else math.inf  # N m/s
         own = [o.brake_max, o.current_on, o.current_off, o.front_share, share_gain, release,
-               CORNERING_TRANSFER * float(np.mean(info.static_fz)), o.dwell, info.track_front, info.track_rear,
-               mux0, mux1, muy0, muy1, float(info.dt_control)]
+               CORNERING_TRANSFER * float(np.mean(info.static_fz)), info.track_front, info.track_rear,
+               mux0, mux1, muy0, muy1, float(info.dt_control), o.deadband, self.kp, ki, mi_max, mi_release]
         self.params = np.concatenate([np.asarray(own, float), self.dyc.params])
         self.params.setflags(write=False)
         # one state vector: the DYC's is its tail, so both views move together
@@ -365,13 +467,18 @@ class CoordinatedController:
         """The understeer front current the share feedback holds, A."""
         return float(self.state[S_FRONT])
 
+    @property
+    def integral_moment(self) -> float:
+        """The integral part M_I of the yaw moment, N m (ISO 8855: positive anticlockwise)."""
+        return float(self.state[S_MI])
+
     def reset(self) -> None:
-        """Soft dampers held since for ever; the DYC's reference and filter back to the start."""
+        """Soft dampers, no integral moment; the DYC's reference and filter back to the start."""
         self.dyc.reset()
         self.state[:N_OWN_STATE] = 0.0
         self.state[S_FRONT] = self.options.current_off
-        self.state[S_SINCE] = -math.inf
         self.state[S_CHI] = math.nan
+        self.state[S_TARGET] = math.nan
 
     def update(self, m: Measurement) -> Command:
         cmd = no_command()
@@ -380,6 +487,8 @@ class CoordinatedController:
         return Command.from_packed(cmd, extra={"situation": float(st[S_SITUATION_C]),
                                                "front_current": float(cmd[C_CURRENT]),
                                                "front_share": float(st[S_CHI]),
+                                               "share_target": float(st[S_TARGET]),
+                                               "integral_moment": float(st[S_MI]),
                                                "rear_shortfall": float(st[S_SHORTFALL]),
                                                "yaw_rate_error": float(st[S_ERROR_C])})
 

@@ -58,7 +58,7 @@ def test_tiny_study_writes_one_row_per_point_and_variant(tiny_study):
     table = pq.read_table(out / "study.parquet")
     assert table.column_names == list(COLUMNS)
     variants = ("desired", "uncontrolled", "onoff", "dyc", "dyc_onoff", "coordinated", "coordinated_share_off",
-                "coordinated_share_0.51", "coordinated_share_0.52")
+                "coordinated_share_0.51", "coordinated_share_0.52", "coordinated_no_integral")
     keys = [(a, v) for a, v in zip(table["amplitude"].to_pylist(), table["variant"].to_pylist(), strict=True)]
     assert sorted(keys) == sorted((a, v) for a in TINY.amplitudes for v in variants)
     assert all(table["complete"].to_pylist())

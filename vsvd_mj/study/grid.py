@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import inspect
 import itertools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +30,10 @@ TRADEOFF = {"coordinated_share_off": 0.0, "coordinated_share_0.51": 0.51, "coord
 """The coordinated controller's family beside its default (`default_front_share`): the target front
 share χ* of the lateral load transfer (0: the front never stiffened in understeer). Run at every
 point, so that study.md can show the goal's two halves trading against each other along it."""
-ROW_VARIANTS = (*VARIANTS, *TRADEOFF)
+NO_INTEGRAL = "coordinated_no_integral"
+"""The coordinated controller at its default χ_b without the integral moment (``integral_time`` inf:
+the fuzzy surface alone, and no share added for it), so that study.md can show what the integral buys."""
+ROW_VARIANTS = (*VARIANTS, *TRADEOFF, NO_INTEGRAL)
 """Every variant of every point, in row order."""
 
 
@@ -47,7 +51,7 @@ def family() -> list[str]:
 
 
 BRAKING = {"dyc": ["dyc"], "dyc_onoff": ["dyc", "onoff"], "coordinated": ["coordinated"],
-           **{name: ["coordinated"] for name in TRADEOFF}}
+           **{name: ["coordinated"] for name in (*TRADEOFF, NO_INTEGRAL)}}
 """The variants whose controllers brake, with their controller lists; the brake limit is their option."""
 PAPER_POINT = (0.1, 80.0)
 """The paper's own point: 0.1 rad road-wheel step at 80 km/h (§6)."""
@@ -117,6 +121,8 @@ def case_document(base: dict, case: dict, brake_limits: tuple[float, ...]) -> di
             opts = {c: {"brake_max": float(b)} for c in ctrls if c in ("dyc", "coordinated")}
             if v in TRADEOFF:
                 opts["coordinated"]["front_share"] = TRADEOFF[v]
+            if v == NO_INTEGRAL:
+                opts["coordinated"]["integral_time"] = math.inf
             variants[variant_name(v, b)] = {"controllers": list(ctrls), "options": opts}
     doc["variants"] = variants
     return doc
