@@ -6,12 +6,14 @@
   near its limit there (bounds below); on/off raises the inside rear load all through 1-6 s;
 - the coordinated controller against its goal on that scenario;
 - the on/off oversteer options on the oversteer scenario;
-- the coordinated controller's pure parts: friction ellipse, allocation, load shortfall.
+- the coordinated controller's pure parts: friction ellipse, allocation, load shortfall, the
+  surface inverted, the integral moment and its anti-windup, the share target it raises.
 """
 
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from pathlib import Path
 
@@ -20,12 +22,16 @@ import pytest
 
 import vsvd_mj
 from controllers.coordinated import (
+    S_FRONT,
+    S_MI,
     CoordinatedController,
     allocate,
     braking_capacity,
     front_share,
     rear_load_shortfall,
+    standing_error,
 )
+from controllers.fuzzy_dyc import lookup
 from controllers.onoff import OnOffController, table2_currents
 from controllers.situation import FL, FR, RL, RR, Situation
 from tests.conftest import SHARED_TIR, make_info
@@ -169,13 +175,40 @@ def test_coordinated_tracks_at_least_as_well_as_dyc_and_dyc_onoff(limit_runs):
 
 def test_coordinated_keeps_the_inside_rear_at_least_as_loaded_as_dyc(limit_runs):
     """The goal's load half on the limit scenario (chain-yield): the inside rear's minimum normal
-    force no lower than dyc's (measured 294 against 287 N). The share feedback moves about 7 N of
-    lateral load transfer to the front (χ from 0.503 to 0.505) and the coordinated car turns as
-    hard as dyc's (peak |a_y| within 1 %), so the gain is the split, not a gentler turn."""
+    force no lower than dyc's (measured 306 against 287 N). The coordinated car turns as hard as
+    dyc's (peak |a_y| within 1 %; 0.3 % harder), so the gain is the split of the load transfer,
+    not a gentler turn."""
     res = limit_runs["chain-yield"]
     c, d = res["coordinated"], res["dyc"]
     assert np.min(c["fz_rl"]) >= np.min(d["fz_rl"])
     assert np.max(np.abs(c["ay"])) == pytest.approx(np.max(np.abs(d["ay"])), rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def integral_runs():
+    """The limit scenario (chain-yield) with the coordinated controller with and without its integral."""
+    import dataclasses
+
+    sc = vsvd_mj.load_scenario(LIMIT)
+    v = sc.variant("coordinated")
+    off = dataclasses.replace(v, name="no_integral",
+                              options={"coordinated": {**v.options.get("coordinated", {}), "integral_time": math.inf}})
+    sc = dataclasses.replace(sc, variants=(v, off))
+    return vsvd_mj.run(sc, strut_model="chain-yield")
+
+
+def test_the_integral_moment_removes_the_standing_error_of_the_steady_turn(integral_runs):
+    """A proportional surface holds a steady corrective moment only with a standing error; integral
+    action removes it. Over 3-6 s (the quasi-steady turn) the mean yaw-rate error against the
+    controller's own reference is -0.0034 rad/s without the integral (the surface alone) and under a
+    third of that with it (measured +0.0001)."""
+    def mean_error(r):
+        w = (r.t >= 3.0) & (r.t <= 6.0)
+        return float(np.mean(r["yaw_rate"][w] - r["yaw_rate_ref"][w]))
+
+    with_i, without = mean_error(integral_runs["coordinated"]), mean_error(integral_runs["no_integral"])
+    assert without < -0.002  # the standing error exists: the car turns less than its reference
+    assert abs(with_i) < abs(without) / 3.0
 
 
 # ---- oversteer -----------------------------------------------------------------------------------------
@@ -299,10 +332,91 @@ def _peak_info(**over):
     return make_info(dt_control=0.005, peak_mu_x=(1.1, -2.0e-5), peak_mu_y=(0.94, -1.6e-5), **over)
 
 
-def _understeer(t, fz, fy=(0.0, 0.0, 0.0, 0.0), delta=0.05, vx=22.0):
+def _understeer(t, fz, fy=(0.0, 0.0, 0.0, 0.0), delta=0.05, vx=22.0, ay=0.0, yaw_rate=0.0):
     z = np.zeros(4)
-    return Measurement(t=t, delta=delta, vx=vx, vy=0.0, yaw_rate=0.0, ay=0.0, fz=np.asarray(fz, float),
+    return Measurement(t=t, delta=delta, vx=vx, vy=0.0, yaw_rate=yaw_rate, ay=ay, fz=np.asarray(fz, float),
                        fx=z, fy=np.asarray(fy, float), omega=np.full(4, vx / 0.3), damping=z, current=z)
+
+
+def test_standing_error_inverts_the_fuzzy_surface():
+    """`standing_error(M)` is the |Δω_r| at which the surface alone (zero rate) asks for M: fed back
+    through the surface it gives M again (to rounding), it is odd-symmetric in M, zero at zero, grows
+    with M, and saturates at the error universe's edge 1/gain_error beyond the surface's largest moment."""
+    c = CoordinatedController(_peak_info())
+    scale, gain = c.dyc.options.moment_scale, c.dyc.options.gain_error
+    moments = [1.0, 10.0, 100.0, 300.0, 600.0, 0.999 * scale]
+    errors = [standing_error(c.dyc, m) for m in moments]
+    for m, e in zip(moments, errors, strict=True):
+        assert scale * float(lookup(c.dyc.surface, -gain * e, 0.0)) == pytest.approx(m, rel=1e-9)
+        assert standing_error(c.dyc, -m) == e
+    assert standing_error(c.dyc, 0.0) == 0.0
+    assert all(b > a for a, b in itertools.pairwise(errors))
+    assert standing_error(c.dyc, 2.0 * scale) == pytest.approx(1.0 / gain)
+
+
+def test_integral_moment_grows_with_the_error_until_the_brakes_stop_delivering():
+    """Held understeer (left turn, the car not yawing): M_I grows by K_p/T_i·|Δω_r| per second, K_p the
+    surface's slope at the origin, until ΔM_z = M_PD + M_I asks for more than both inside brakes at
+    brake_max give (1000 N on 0.69 m levers, 1380 N m); then it stops (conditional integration).
+    With integral_time inf it stays 0, and on a straight (δ = 0) it is released over one dwell."""
+    info = _peak_info()
+    fz = [3000.0, 3000.0, 2400.0, 2400.0]
+    c = CoordinatedController(info)
+    mi, err = [], []
+    for k in range(400):
+        cmd = c.update(_understeer(k * 0.005, fz))
+        mi.append(c.integral_moment)
+        err.append(cmd.extra["yaw_rate_error"])
+    mi, err = np.array(mi), np.array(err)
+    ki = c.kp / c.options.integral_time
+    assert c.kp == pytest.approx(c.dyc.options.moment_scale * c.dyc.options.gain_error * 1.25, rel=0.01)
+    np.testing.assert_allclose(np.diff(mi[:21]), -ki * err[1:21] * 0.005, rtol=1e-9)
+    authority = 1000.0 * 0.5 * (1.38 + 1.38)
+    assert mi[-1] == mi[-50] < authority  # stopped, short of its clamp
+    # where it stopped, ΔM_z asks for more than the two inside brakes at brake_max deliver
+    assert cmd.dmz > authority and cmd.brake_force[RL] == cmd.brake_force[FL] == 1000.0
+    # released over one dwell (0.55 s for the clamp mi_max = authority) on a straight
+    before = c.integral_moment
+    c.update(_understeer(2.0, fz, delta=0.0))
+    assert before - c.integral_moment == pytest.approx(authority / c.options.dwell * 0.005, rel=1e-12)
+    off = CoordinatedController(info, integral_time=math.inf)
+    for k in range(100):
+        off.update(_understeer(k * 0.005, fz))
+    assert off.integral_moment == 0.0
+
+
+def test_share_target_adds_the_lateral_acceleration_the_integral_moment_won():
+    """χ* = χ_b + (1 − χ_b)·min(v·Δω_P/|a_y|, 1), Δω_P = standing_error(M_I): the front takes the
+    fraction of the lateral load transfer that the integral's extra lateral acceleration brings."""
+    info = _peak_info()
+    fz = [1500.0, 4500.0, 500.0, 4500.0]  # a turn: d_f = 1500, d_r = 2000
+    c = CoordinatedController(info)
+    c.state[S_MI] = 300.0
+    cmd = c.update(_understeer(0.0, fz, ay=6.0, vx=22.0))
+    f = min(22.0 * standing_error(c.dyc, c.integral_moment) / 6.0, 1.0)
+    assert 0.0 < f < 1.0
+    assert cmd.extra["share_target"] == pytest.approx(0.505 + 0.495 * f, rel=1e-12)
+    off = CoordinatedController(info, integral_time=math.inf)
+    cmds = [off.update(_understeer(k * 0.005, fz, ay=6.0)) for k in range(10)]  # the reference builds up
+    assert cmds[-1].extra["share_target"] == 0.505
+
+
+def test_an_outward_moment_brakes_only_a_car_that_truly_oversteers():
+    """An outward ΔM_z (here a held integral moment) inside the deadband brakes nothing: the integral
+    overshot, it is let go. Past the deadband with the car yawing more than its reference (Table 1
+    oversteer) it brakes the outside front; the dampers are released there, not stiffened."""
+    info = _peak_info()
+    fz = [3000.0, 3000.0, 2400.0, 2400.0]
+    c = CoordinatedController(info)
+    c.state[S_MI] = -400.0  # out of a left turn
+    cmd = c.update(_understeer(0.0, fz, delta=1e-4))  # reference ~0: |Δω_r| within the deadband
+    assert abs(cmd.extra["yaw_rate_error"]) < 0.002
+    assert not np.any(cmd.brake_force)
+    c.state[S_FRONT] = 1.0
+    cmd = c.update(_understeer(0.005, fz, delta=0.02, yaw_rate=0.2))  # far more yaw than the reference
+    assert cmd.extra["situation"] == float(Situation.OVERSTEER)
+    assert cmd.brake_force[FR] > 0.0 and cmd.brake_force[FL] == cmd.brake_force[RL] == cmd.brake_force[RR] == 0.0
+    assert cmd.current[FL] == pytest.approx(1.0 - 2.0 / 0.55 * 0.005, rel=1e-12)  # released, not switched on
 
 
 def test_coordinated_front_current_integrates_the_share_error():
@@ -363,8 +477,8 @@ def test_vehicle_info_peak_friction_follows_the_tire_file_and_the_road():
 @pytest.mark.parametrize("path", [LIMIT, OVERSTEER])
 def test_coordinated_compiled_and_python_paths_are_bit_identical(path):
     """`coordinated_core` is both update() and the kernel: the same run either way, the controller
-    ending in the same state; the share feedback (limit scenario) and the oversteer switch (steer
-    reversal) both act within the 3 s compared."""
+    ending in the same state; the share feedback, the integral moment and (steer reversal) the
+    outside-front brake all act within the 3 s compared."""
     import dataclasses
 
     from vsvd_mj.sim import CarRun, build_controllers, load_tire, vehicle_info
