@@ -8,7 +8,7 @@
 (c) `fig_c_final_speed.png`: speed at 6 s, the same layout, with the paper's Fig. 13 band.
 (d) `fig_d_tradeoff.png`: the coordinated controller's family (`grid.TRADEOFF`, front_share from off
     to 0.52) at every near-limit point: its inside-rear minimum minus dyc's against its RMS error
-    minus the better of dyc and dyc_onoff's, one line per point through the family in χ* order;
+    minus the better of dyc and dyc_onoff's, one line per point through the family in χ_b order;
     the goal is the lower right quadrant.
 The paper's point (0.1 rad, 80 km/h) is marked with a star, the paper's-regime scenario
 (`scenarios/paper_step_steer_limit.toml`) with a diamond.

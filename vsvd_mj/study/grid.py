@@ -27,8 +27,8 @@ BASE_SCENARIO = ROOT / "scenarios" / "paper_step_steer.toml"
 VARIANTS = ("desired", "uncontrolled", "onoff", "dyc", "dyc_onoff", "coordinated")
 """The paper's variants and the coordinated controller, at every point (the figures' lines)."""
 TRADEOFF = {"coordinated_share_off": 0.0, "coordinated_share_0.51": 0.51, "coordinated_share_0.52": 0.52}
-"""The coordinated controller's family beside its default (`default_front_share`): the target front
-share χ* of the lateral load transfer (0: the front never stiffened in understeer). Run at every
+"""The coordinated controller's family beside its default (`default_front_share`): the base front
+share χ_b of the lateral load transfer (0: the front never stiffened in understeer). Run at every
 point, so that study.md can show the goal's two halves trading against each other along it."""
 NO_INTEGRAL = "coordinated_no_integral"
 """The coordinated controller at its default χ_b without the integral moment (``integral_time`` inf:
@@ -38,14 +38,14 @@ ROW_VARIANTS = (*VARIANTS, *TRADEOFF, NO_INTEGRAL)
 
 
 def default_front_share() -> float:
-    """The target χ* of the `coordinated` controller as registered, when a scenario gives none: its
+    """The base share χ_b of the `coordinated` controller as registered, when a scenario gives none: its
     own ``front_share`` default (read from the factory, so the number lives with the controller)."""
     factory = registry.resolve(registry.CONTROLLERS, "coordinated")
     return float(inspect.signature(factory).parameters["front_share"].default)
 
 
 def family() -> list[str]:
-    """The coordinated family's variant names (TRADEOFF and the default "coordinated") in χ* order."""
+    """The coordinated family's variant names (TRADEOFF and the default "coordinated") in χ_b order."""
     share = {"coordinated": default_front_share(), **TRADEOFF}
     return sorted(share, key=share.__getitem__)
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from .grid import PAPER_POINT, ROW_VARIANTS, TRADEOFF, StudyGrid, default_front_share
+from .grid import NO_INTEGRAL, PAPER_POINT, ROW_VARIANTS, TRADEOFF, StudyGrid, default_front_share
 from .grid import family as grid_family
 
 NEAR_LIMIT = (0.75, 0.96)
@@ -177,11 +177,11 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
         share = {"coordinated": f"{default_front_share():g} (default)",
                  **{n: (f"{x:g}" if x > 0 else "off") for n, x in TRADEOFF.items()}}
         L += ["", "## The goal's two halves along the coordinated family", "",
-              "The same controller with other targets χ* for the front's share of the lateral load transfer "
-              "(off: the front is never stiffened in understeer). A higher χ* moves load transfer to the "
-              "front axle, which loads the inside rear tire and costs the front axle lateral capacity (load "
-              "sensitivity), i.e. yaw tracking.", "",
-              "| χ* | goal met at (of " + str(len(near)) + ") | "
+              "The same controller with other base shares χ_b of the lateral load transfer for the front (the "
+              "target adds the share the integral moment's lateral acceleration brings; off: the front is never "
+              "stiffened in understeer). A higher χ_b moves load transfer to the front axle, which loads the "
+              "inside rear tire and costs the front axle lateral capacity (load sensitivity), i.e. yaw tracking.",
+              "", "| χ_b | goal met at (of " + str(len(near)) + ") | "
               + " | ".join(f"at {b:g} N" for b in brakes) + " | median Δ RMS error vs best (rad/s) "
               "| median Δ min F_z rl vs dyc (N) |", "|---|---|" + "---|" * len(brakes) + "---|---|"]
         for n in family:
@@ -202,7 +202,7 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
                 if f1 - f0 > 1.0:
                     slopes.append((e1 - e0) / (f1 - f0))
             if slopes:
-                L.append(f"- `{m}`: from χ* {share[lo]} to {share[hi]} the inside rear's minimum rises by "
+                L.append(f"- `{m}`: from χ_b {share[lo]} to {share[hi]} the inside rear's minimum rises by "
                          f"{_median([ix[(*p, hi)]['fz_rl_min'] - ix[(*p, lo)]['fz_rl_min'] for p in ps]):+.0f} N "
                          f"(median) at a price of {_median(slopes) * 1e5:+.1f}e-5 rad/s of RMS error per newton "
                          "(median; negative: both improve).")
@@ -212,20 +212,70 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
                 best = min(family, key=lambda n: max(verdict(p, n)[0] / 1e-3, -verdict(p, n)[1] / 10.0))
                 de, df = verdict(p, best)
                 d3 = ix[(*p, "dyc")]
-                L.append(f"- {p[0]}, {p[1]:g} km/h, {p[2]:g} N, δ = {p[3]:g} rad: χ* {share[best]}: RMS error "
+                L.append(f"- {p[0]}, {p[1]:g} km/h, {p[2]:g} N, δ = {p[3]:g} rad: χ_b {share[best]}: RMS error "
                          f"{de:+.4f} rad/s against the best of dyc/dyc_onoff, min F_z rl {df:+.0f} N against dyc's "
                          f"({d3['fz_rl_min']:.0f} N).")
         won = [verdict(p, n) for p in near for n in family if met(p, n)]
-        L += ["", "Why: the RMS error against the desired vehicle is mostly set by speed (the desired vehicle "
-              "keeps the scenario's speed; every controller follows a reference adapted to the car's own, "
-              "lower speed), and the inside rear's minimum by the peak lateral acceleration and the split of "
-              "its load transfer. A controller that tracks better turns harder and loads the inside rear less; "
-              "moving transfer to the front puts load back but costs the front axle capacity, i.e. tracking. "
-              "The fuzzy DYC's gain is brake_max·track/2, so at a higher brake limit dyc tracks better than the "
-              "coordinated controller, whose gain is set by the yaw dynamics; there no target χ* buys the "
-              "tracking back"
-              + (f"; where a member meets the goal it is by small margins (median {-_median([w[0] for w in won]):.4f} "
-                 f"rad/s of RMS error and {_median([w[1] for w in won]):.0f} N of inside-rear load)." if won else ".")]
+        if won:
+            L += ["", f"Where a member meets the goal it is by a median of {-_median([w[0] for w in won]):.4f} rad/s "
+                  f"of RMS error and {_median([w[1] for w in won]):.0f} N of inside-rear load."]
+    # --- the default's misses, by the half that fails ---
+    if near:
+        miss = [p for p in near if not met(p, "coordinated")]
+        load_only = [p for p in miss if verdict(p, "coordinated")[0] <= 0.0]
+        error_only = [p for p in miss if verdict(p, "coordinated")[1] >= 0.0]
+        top = {(m, v): max(r["peak_ay"] for r in rows if r["strut_model"] == m and r["speed_kph"] == v
+                            and r["variant"] == "uncontrolled") for m in models for v in speeds}
+
+        def by_model(ps):
+            return ", ".join(f"{sum(p[0] == m for p in ps)} on `{m}`" for m in models if any(p[0] == m for p in ps))
+
+        L += ["", "## Why the default misses where it does", ""]
+        if load_only:
+            de = -_median([verdict(p, "coordinated")[0] for p in load_only])
+            dfz = -_median([verdict(p, "coordinated")[1] for p in load_only])
+            day = _median([ix[(*p, "coordinated")]["peak_ay"] - ix[(*p, "dyc")]["peak_ay"] for p in load_only])
+            at_low = sum(p[2] == brakes[0] for p in load_only)
+            L.append(f"- **Load short, tracking to spare** at {len(load_only)} points ({by_model(load_only)}; "
+                     f"{at_low} at {brakes[0]:g} N): the coordinated car tracks better by a median of {de:.4f} rad/s "
+                     f"and turns harder (peak a_y {day:+.2f} m/s² against dyc's, median), and the inside rear misses "
+                     f"dyc's minimum by a median of {dfz:.0f} N. The front is asked to take the share of the transfer "
+                     "that extra lateral acceleration brings, and a strut that lets a moved share creep back (the "
+                     "viscous `chain`, τ = c/k2) does not hold it; at the lower brake limit dyc's gain "
+                     "(brake_max·track/2) is the lowest, so it turns gentlest and keeps the most inside-rear load.")
+        if error_only:
+            near_sat = [p for p in error_only if ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])]]
+            de = _median([verdict(p, "coordinated")[0] for p in error_only])
+            dfz = _median([verdict(p, "coordinated")[1] for p in error_only])
+            L.append(f"- **Error over, load to spare** at {len(error_only)} points ({by_model(error_only)}): by a "
+                     f"median of {de:.4f} rad/s, with {dfz:.0f} N of inside-rear load to spare. Where the strut holds "
+                     "a moved share at once, the share taken for the integral's lateral acceleration over-pays the "
+                     "load half, and what it costs the front axle (load sensitivity; the price per newton is in the "
+                     "family above) shows in tracking."
+                     + (f" {len(near_sat)} of them are at the friction limit (the uncontrolled car's peak a_y within "
+                        "5 % of the highest at its speed and strut model in the grid): there a yaw moment hardly "
+                        "raises the lateral acceleration, the integral moment's braking costs speed, and the error "
+                        "against the desired vehicle, which keeps the scenario's speed, is mostly speed."
+                        if near_sat else ""))
+        both = [p for p in miss if p not in load_only and p not in error_only]
+        if both:
+            L.append(f"- **Both halves missed** at {len(both)} points ({by_model(both)}).")
+    # --- what the integral moment buys ---
+    if near and (*near[0], NO_INTEGRAL) in ix:
+        def summary(n):
+            d = [verdict(p, n) for p in near]
+            ref = _median([ix[(*p, n)]["rms_yaw_error_ref"] for p in near])
+            return (sum(met(p, n) for p in near), _median([x[0] for x in d]), _median([x[1] for x in d]), ref)
+
+        w, wo = summary("coordinated"), summary(NO_INTEGRAL)
+        L += ["", "## What the integral moment buys", "",
+              "The default against the same controller without its integral moment (`coordinated_no_integral`: the "
+              "fuzzy surface alone, and no share added for it), at the near-limit points:", "",
+              "| | goal met at (of " + str(len(near)) + ") | median Δ RMS error vs best (rad/s) "
+              "| median Δ min F_z rl vs dyc (N) | median RMS error vs its own reference (rad/s) |",
+              "|---|---|---|---|---|",
+              f"| with the integral (default) | {w[0]} | {w[1]:+.4f} | {w[2]:+.0f} | {w[3]:.4f} |",
+              f"| without | {wo[0]} | {wo[1]:+.4f} | {wo[2]:+.0f} | {wo[3]:.4f} |"]
     # --- regime ---
     L += ["", "## Which regime the paper's figures resemble", ""]
     for m in models:
