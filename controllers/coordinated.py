@@ -12,20 +12,23 @@ Meanwhile the DYC brakes a single tire, capped at brake_max, whatever that tire 
 This controller designs both from the same physics, every control period:
 
 1. **Yaw moment: the fuzzy surface plus integral action.** ΔM_z = M_PD + M_I. M_PD is the fuzzy
-   DYC's surface on Δω_r and its rate (`FuzzyDYC`, same reference, same rule base), zero inside the
-   deadband. Its output scale comes from the yaw dynamics, not from the brake limit: a saturated
-   output is the moment I_z·Δω/τ that takes out the largest error the fuzzy inputs resolve
-   (Δω = 1/gain_error = 0.05 rad/s) in one yaw time constant τ = 0.1 s, about 896 N m for the test
-   car (the DYC's brake_max·track/2 is 690 N m at 1000 N but triples at 3000 N, so its loop gain
-   moves with the actuator limit). A steady turn needs a steady corrective moment, which a
-   proportional surface can only hold with a standing error (K_p·Δω = M): about 0.006 rad/s at
-   80 km/h near the limit, a fifth of the RMS error against the desired vehicle. The integral
-   M_I = −K_p/T_i ∫Δω_r dt supplies it at zero error, K_p being the surface's slope at the origin
-   (moment per rad/s). T_i (``integral_time``, 1.1 s) is two periods of the body's roll mode, so
-   the integrated moment, and the lateral acceleration it wins, build after the roll transient.
-   Anti-windup: it integrates no further into a moment the brakes do not deliver (allocation
-   limits), is clamped at the brakes' authority brake_max·(t_f + t_r)/2 and is released over one
-   ``dwell`` on a straight (δ = 0).
+   DYC's surface on Δω_r and its rate (`FuzzyDYC`, same reference, same rule base). Its output
+   scale comes from the yaw dynamics, not from the brake limit: a saturated output is the moment
+   I_z·Δω/τ that takes out the largest error the fuzzy inputs resolve (Δω = 1/gain_error =
+   0.05 rad/s) in one yaw time constant τ = 0.1 s, about 896 N m for the test car (the DYC's
+   brake_max·track/2 is 690 N m at 1000 N but triples at 3000 N, so its loop gain moves with the
+   actuator limit). A steady turn needs a steady corrective moment, which a proportional surface
+   can only hold with a standing error (K_p·Δω = M): about 0.006 rad/s at 80 km/h near the limit,
+   a fifth of the RMS error against the desired vehicle. The integral M_I = −K_p/T_i ∫Δω_r dt
+   supplies it at zero error, K_p being the surface's slope at the origin (moment per rad/s).
+   T_i (``integral_time``, 1.1 s) is two periods of the body's roll mode, so the integrated
+   moment, and the lateral acceleration it wins, build after the roll transient. Anti-windup: it
+   integrates no further into a moment the brakes do not deliver (allocation limits), is clamped
+   at the brakes' authority brake_max·(t_f + t_r)/2 and is released over one ``dwell`` on a
+   straight (δ = 0). The DYC's deadband does not gate M_PD here: with the integral holding the
+   moment near zero error, switching a rate-sensitive surface off and on at |Δω_r| = 0.002 rad/s
+   made a limit cycle (brake spikes of 400 N at about 2.5 Hz on the limit scenario); the deadband
+   only keeps Table 1 from declaring oversteer on a tiny error.
 2. **Brake allocation over the tires with longitudinal capacity.** The friction ellipse gives each
    tire's remaining braking capacity F_x,cap = μ_x·F_z·sqrt(1 − (F_y/(μ_y·F_z))²) from the measured
    F_z and F_y. The side follows the sign of ΔM_z: a moment towards the turn (understeer) is put
@@ -163,8 +166,8 @@ class CoordinatedOptions:
     its full range, s: one period of the body's roll mode (1.82 Hz), so that a release does not ring
     the body and unload the inside rear tire on the rebound."""
     deadband: float = 0.002
-    """|Δω_r| below which the fuzzy surface gives no moment and oversteer is not declared, rad/s
-    (the DYC's); the integral moment acts through it."""
+    """|Δω_r| below which Table 1 declares no oversteer (nor understeer), rad/s (the DYC's); it does
+    not gate the moment (module docstring, step 1)."""
     integral_time: float = 1.1
     """Integral time T_i of the yaw moment, s: two roll periods (module docstring, step 1);
     inf: no integral action (the fuzzy surface alone, and the target front share stays χ_b)."""
@@ -309,8 +312,8 @@ def standing_error(dyc: FuzzyDYC, moment: float) -> float:
 S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C = range(7)
 N_OWN_STATE = 7
 (P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_TRACK_F, P_TRACK_R,
- P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_DEADBAND, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE) = range(19)
-N_OWN_PARAMS = 19
+ P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE) = range(18)
+N_OWN_PARAMS = 18
 
 
 @njit(cache=True)
@@ -321,8 +324,8 @@ def coordinated_core(meas, state, params, cmd):
     situation = int(dyc_state[S_SITUATION])  # Table 1, with the deadband
     delta, e = meas[M_DELTA], dyc_state[S_ERROR]
     turn = 1.0 if delta > 0.0 else -1.0  # the sign of a moment towards the turn
-    # step 1: the surface outside the deadband, plus the integral moment
-    dmz = (cmd[C_DMZ] if abs(e) >= params[P_DEADBAND] else 0.0) + state[S_MI]
+    # step 1: the surface plus the integral moment
+    dmz = cmd[C_DMZ] + state[S_MI]
     # step 2: the side from the moment's sign; outward only for a car that truly oversteers
     side = 0
     if delta != 0.0 and dmz != 0.0:
@@ -452,7 +455,7 @@ class CoordinatedController:
         mi_release = mi_max / o.dwell if o.dwell > 0.0 else math.inf  # N m/s
         own = [o.brake_max, o.current_on, o.current_off, o.front_share, share_gain, release,
                CORNERING_TRANSFER * float(np.mean(info.static_fz)), info.track_front, info.track_rear,
-               mux0, mux1, muy0, muy1, float(info.dt_control), o.deadband, self.kp, ki, mi_max, mi_release]
+               mux0, mux1, muy0, muy1, float(info.dt_control), self.kp, ki, mi_max, mi_release]
         self.params = np.concatenate([np.asarray(own, float), self.dyc.params])
         self.params.setflags(write=False)
         # one state vector: the DYC's is its tail, so both views move together
