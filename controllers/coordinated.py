@@ -21,14 +21,17 @@ This controller designs both from the same physics, every control period:
    can only hold with a standing error (K_p·Δω = M): about 0.006 rad/s at 80 km/h near the limit,
    a fifth of the RMS error against the desired vehicle. The integral M_I = −K_p/T_i ∫Δω_r dt
    supplies it at zero error, K_p being the surface's slope at the origin (moment per rad/s).
-   T_i (``integral_time``, 1.1 s) is two periods of the body's roll mode, so the integrated
-   moment, and the lateral acceleration it wins, build after the roll transient. Anti-windup: it
-   integrates no further into a moment the brakes do not deliver (allocation limits), is clamped
-   at the brakes' authority brake_max·(t_f + t_r)/2 and is released over one ``dwell`` on a
-   straight (δ = 0). The DYC's deadband does not gate M_PD here: with the integral holding the
-   moment near zero error, switching a rate-sensitive surface off and on at |Δω_r| = 0.002 rad/s
-   made a limit cycle (brake spikes of 400 N at about 2.5 Hz on the limit scenario); the deadband
-   only keeps Table 1 from declaring oversteer on a tiny error.
+   T_i (``integral_time``, 2 s) is longer than the turn takes to build up: at the study's
+   near-limit points the lateral acceleration peaks, and the inside rear's load is lowest, 1-2 s
+   after the step (1 s at 60 km/h, 1.5 s at 80, 2 s at 100). So the integral moment, and the
+   lateral acceleration it wins, come mostly after that minimum, on the steady turn it is for
+   (README: how the study's goal count moves with T_i). Anti-windup: it integrates no further
+   into a moment the brakes do not deliver (allocation limits), is clamped at the brakes'
+   authority brake_max·(t_f + t_r)/2 and is released over one ``dwell`` on a straight (δ = 0).
+   The DYC's deadband does not gate M_PD here: with the integral holding the moment near zero
+   error, switching a rate-sensitive surface off and on at |Δω_r| = 0.002 rad/s made a limit
+   cycle (brake spikes of 400 N at about 2.5 Hz on the limit scenario); the deadband only keeps
+   Table 1 from declaring oversteer on a tiny error.
 2. **Brake allocation over the tires with longitudinal capacity.** The friction ellipse gives each
    tire's remaining braking capacity F_x,cap = μ_x·F_z·sqrt(1 − (F_y/(μ_y·F_z))²) from the measured
    F_z and F_y. The side follows the sign of ΔM_z: a moment towards the turn (understeer) is put
@@ -168,9 +171,10 @@ class CoordinatedOptions:
     deadband: float = 0.002
     """|Δω_r| below which Table 1 declares no oversteer (nor understeer), rad/s (the DYC's); it does
     not gate the moment (module docstring, step 1)."""
-    integral_time: float = 1.1
-    """Integral time T_i of the yaw moment, s: two roll periods (module docstring, step 1);
-    inf: no integral action (the fuzzy surface alone, and the target front share stays χ_b)."""
+    integral_time: float = 2.0
+    """Integral time T_i of the yaw moment, s: longer than the 1-2 s a near-limit turn takes to
+    build up (module docstring, step 1); inf: no integral action (the fuzzy surface alone, and the
+    target front share stays χ_b)."""
 
     def __post_init__(self):
         for name, lo in (("brake_max", 0.0), ("current_on", 0.0), ("current_off", 0.0), ("front_share", 0.0),
@@ -411,7 +415,7 @@ class CoordinatedController:
     front dampers by the measured load-transfer split.
 
     ``CoordinatedController(info, *, brake_max=1000, current_on=2, current_off=0, front_share=0.505,
-    share_time=0.275, dwell=0.55, deadband=0.002, integral_time=1.1, **dyc_options)``: the remaining
+    share_time=0.275, dwell=0.55, deadband=0.002, integral_time=2.0, **dyc_options)``: the remaining
     options go to the fuzzy DYC whose surface gives M_PD (gains, rule base; see `FuzzyDYC`). ``info``
     must carry the tire's peak friction (`VehicleInfo.peak_friction`). Returns Command(brake_force,
     current, yaw_rate_ref, dmz = M_PD + M_I) with the extra diagnostics ``situation`` (Table 1),

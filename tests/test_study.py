@@ -175,7 +175,7 @@ def test_coordinated_tracks_at_least_as_well_as_dyc_and_dyc_onoff(limit_runs):
 
 def test_coordinated_keeps_the_inside_rear_at_least_as_loaded_as_dyc(limit_runs):
     """The goal's load half on the limit scenario (chain-yield): the inside rear's minimum normal
-    force no lower than dyc's (measured 306 against 287 N). The coordinated car turns as hard as
+    force no lower than dyc's (measured 316 against 287 N). The coordinated car turns as hard as
     dyc's (peak |a_y| within 1 %; 0.3 % harder), so the gain is the split of the load transfer,
     not a gentler turn."""
     res = limit_runs["chain-yield"]
@@ -201,7 +201,7 @@ def test_the_integral_moment_removes_the_standing_error_of_the_steady_turn(integ
     """A proportional surface holds a steady corrective moment only with a standing error; integral
     action removes it. Over 3-6 s (the quasi-steady turn) the mean yaw-rate error against the
     controller's own reference is -0.0034 rad/s without the integral (the surface alone) and under a
-    third of that with it (measured +0.0001)."""
+    third of that with it (measured +0.00003)."""
     def mean_error(r):
         w = (r.t >= 3.0) & (r.t <= 6.0)
         return float(np.mean(r["yaw_rate"][w] - r["yaw_rate_ref"][w]))
