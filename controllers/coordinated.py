@@ -71,12 +71,20 @@ This controller designs both from the same physics, every control period:
      range in ``share_time`` (half a roll period, so it acts within the roll transient) and is
      released over one ``dwell`` when the car no longer needs an inward moment (a full release
      faster than one roll period rings the body in roll, and each rebound unloads the inside rear
-     tire).
-   - *Oversteer* is left to the outside-front brake: the dampers are released. Table 2's full
-     front stiffening in oversteer was tried here: at the friction limit (100 km/h, 0.04 rad on
-     `equivalent`) the integral moment takes the car a little past its reference, the switch moves
-     χ to 0.6, and its release, however slow, drops the inside rear's minimum by 110 N; on the
-     steer-reversal scenario it lowered the oversteer measure by only 0.002 rad/s.
+     tire). While the transfer falls (the turn past its peak, the car slowing) the current is not
+     raised: a strut stiffened by its damper takes a larger share of a *change* in transfer, so
+     stiffening then takes the falling transfer off the front first and χ drops further. The
+     loop's sign reverses, and on `chain-yield` it had wound the current up to 2 A by 6 s on the
+     limit scenario; the inside rear's minimum is behind by then anyway.
+   - *Oversteer* (Table 1, with the moment out of the turn): the front is stiffened fully
+     (current_on), the switch held at least one ``dwell`` either way. Moving load transfer to the
+     front lowers the front axle's capacity against the rear's (less oversteer) and loads the
+     outside front tire, the one that brakes. A full switch faster than one roll period rings the
+     body, and each rebound unloads the inside rear tire. With a faster integral (T_i = 1.1 s) the
+     integral moment overshot at the friction limit, the switch fired and its release cost the
+     inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s no near-limit point of
+     the study enters oversteer, and on the steer-reversal scenario the switch lowers the oversteer
+     measure from 0.060 to 0.058 rad/s (`chain-yield`).
    The rear is never stiffened: that moves load transfer to the rear, unloading the inside rear
    tire in understeer and adding oversteer in oversteer.
 
@@ -111,6 +119,7 @@ from vsvd_mj.control import (
     M_DELTA,
     M_FY,
     M_FZ,
+    M_T,
     M_VX,
     N_CMD,
     N_MEAS,
@@ -140,6 +149,9 @@ SHARE_ERROR_SPAN = 0.1
 """The front-share error (a tenth of the lateral load transfer) that drives the front current over
 its whole range in ``share_time`` (the integrator's gain is current_on/(SHARE_ERROR_SPAN·share_time))."""
 
+_TIME_EPS = 1e-9
+"""s: absorbs the rounding of control instants in the dwell test."""
+
 CORNERING_TRANSFER = 0.1
 """Lateral load transfer d_f + d_r, as a fraction of the mean static tire load, below which the
 front share χ is not measured (a straight or a gentle turn: χ would divide by almost nothing)."""
@@ -153,7 +165,7 @@ class CoordinatedOptions:
     brake_max: float = 1000.0
     """Largest brake force on any one tire, N (the paper's limit, per tire)."""
     current_on: float = 2.0
-    """Largest front damper current, A (the ceiling of the share feedback)."""
+    """Largest front damper current, A (oversteer; the ceiling of the share feedback)."""
     current_off: float = 0.0
     """Damper current of a soft axle, A (the rear always; the front when nothing asks for more)."""
     front_share: float = 0.505
@@ -165,12 +177,13 @@ class CoordinatedOptions:
     """Time, s, in which a share error of SHARE_ERROR_SPAN drives the front current over its whole
     range: half a roll period (1.82 Hz), so the feedback acts within the roll transient."""
     dwell: float = 0.55
-    """Time the front current (and, on a straight, the integral moment) takes to be released from
-    its full range, s: one period of the body's roll mode (1.82 Hz), so that a release does not ring
-    the body and unload the inside rear tire on the rebound."""
+    """Minimum time the oversteer switch is held, and the time the understeer current (and, on a
+    straight, the integral moment) takes to be released from its full range, s: one period of the
+    body's roll mode (1.82 Hz), so that a release does not ring the body and unload the inside rear
+    tire on the rebound."""
     deadband: float = 0.002
-    """|Δω_r| below which Table 1 declares no oversteer (nor understeer), rad/s (the DYC's); it does
-    not gate the moment (module docstring, step 1)."""
+    """|Δω_r| below which Table 1 declares neither oversteer nor understeer, rad/s (the DYC's); it
+    does not gate the moment (module docstring, step 1)."""
     integral_time: float = 2.0
     """Integral time T_i of the yaw moment, s: longer than the 1-2 s a near-limit turn takes to
     build up (module docstring, step 1); inf: no integral action (the fuzzy surface alone, and the
@@ -313,11 +326,11 @@ def standing_error(dyc: FuzzyDYC, moment: float) -> float:
 
 # packed state: the controller's own, then the fuzzy DYC's; parameters likewise (the DYC's last: their
 # length depends on its control surface)
-S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C = range(7)
-N_OWN_STATE = 7
+S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C, S_OS_ON, S_SINCE, S_TRANSFER = range(10)
+N_OWN_STATE = 10
 (P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_TRACK_F, P_TRACK_R,
- P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE) = range(18)
-N_OWN_PARAMS = 18
+ P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE, P_DWELL) = range(19)
+N_OWN_PARAMS = 19
 
 
 @njit(cache=True)
@@ -375,17 +388,29 @@ def coordinated_core(meas, state, params, cmd):
             added = abs(meas[M_VX]) * _standing_error(params[N_OWN_PARAMS:], max(state[S_MI] * turn, 0.0))
             f = min(added / ay, 1.0) if ay > 0.0 else 0.0
             target += (1.0 - target) * f
-        state[S_FRONT] = min(max(state[S_FRONT] + params[P_SHARE_GAIN] * (target - chi) * params[P_DT],
-                                 params[P_OFF]), params[P_ON])
+        # while the transfer falls the current is not raised: a stiffer strut takes a larger share of
+        # a change in transfer, so it would take the falling transfer off the front (module docstring)
+        if transfer >= state[S_TRANSFER] or target < chi:
+            state[S_FRONT] = min(max(state[S_FRONT] + params[P_SHARE_GAIN] * (target - chi) * params[P_DT],
+                                     params[P_OFF]), params[P_ON])
     else:  # released over one dwell, so that the body does not ring in roll
         state[S_FRONT] = max(state[S_FRONT] - params[P_RELEASE] * params[P_DT], params[P_OFF])
+    # oversteer (Table 1, and the moment out of the turn): the front fully stiff, the switch held at
+    # least one dwell either way
+    want_os = 1.0 if (situation == 2 and side == 2) else 0.0
+    t = meas[M_T]
+    if want_os != state[S_OS_ON] and t - state[S_SINCE] >= params[P_DWELL] - _TIME_EPS:
+        state[S_OS_ON] = want_os
+        state[S_SINCE] = t
+    front = params[P_ON] if state[S_OS_ON] != 0.0 else state[S_FRONT]
     cmd[C_SET_CURRENT] = 1.0
-    cmd[C_CURRENT] = state[S_FRONT]
-    cmd[C_CURRENT + 1] = state[S_FRONT]
+    cmd[C_CURRENT] = front
+    cmd[C_CURRENT + 1] = front
     cmd[C_CURRENT + 2] = params[P_OFF]
     cmd[C_CURRENT + 3] = params[P_OFF]
     state[S_CHI] = chi
     state[S_TARGET] = target
+    state[S_TRANSFER] = transfer
     state[S_SHORTFALL] = shortfall
     state[S_SITUATION_C] = situation
     state[S_ERROR_C] = e
@@ -459,7 +484,7 @@ class CoordinatedController:
         mi_release = mi_max / o.dwell if o.dwell > 0.0 else math.inf  # N m/s
         own = [o.brake_max, o.current_on, o.current_off, o.front_share, share_gain, release,
                CORNERING_TRANSFER * float(np.mean(info.static_fz)), info.track_front, info.track_rear,
-               mux0, mux1, muy0, muy1, float(info.dt_control), self.kp, ki, mi_max, mi_release]
+               mux0, mux1, muy0, muy1, float(info.dt_control), self.kp, ki, mi_max, mi_release, o.dwell]
         self.params = np.concatenate([np.asarray(own, float), self.dyc.params])
         self.params.setflags(write=False)
         # one state vector: the DYC's is its tail, so both views move together
@@ -480,12 +505,14 @@ class CoordinatedController:
         return float(self.state[S_MI])
 
     def reset(self) -> None:
-        """Soft dampers, no integral moment; the DYC's reference and filter back to the start."""
+        """Soft dampers held since for ever, no integral moment; the DYC's reference and filter back to
+        the start."""
         self.dyc.reset()
         self.state[:N_OWN_STATE] = 0.0
         self.state[S_FRONT] = self.options.current_off
         self.state[S_CHI] = math.nan
         self.state[S_TARGET] = math.nan
+        self.state[S_SINCE] = -math.inf
 
     def update(self, m: Measurement) -> Command:
         cmd = no_command()

@@ -22,7 +22,6 @@ import pytest
 
 import vsvd_mj
 from controllers.coordinated import (
-    S_FRONT,
     S_MI,
     CoordinatedController,
     allocate,
@@ -404,7 +403,8 @@ def test_share_target_adds_the_lateral_acceleration_the_integral_moment_won():
 def test_an_outward_moment_brakes_only_a_car_that_truly_oversteers():
     """An outward ΔM_z (here a held integral moment) inside the deadband brakes nothing: the integral
     overshot, it is let go. Past the deadband with the car yawing more than its reference (Table 1
-    oversteer) it brakes the outside front; the dampers are released there, not stiffened."""
+    oversteer) it brakes the outside front, and the front dampers switch to current_on (the rear
+    stays soft), held for at least one dwell after the oversteer ends."""
     info = _peak_info()
     fz = [3000.0, 3000.0, 2400.0, 2400.0]
     c = CoordinatedController(info)
@@ -412,11 +412,15 @@ def test_an_outward_moment_brakes_only_a_car_that_truly_oversteers():
     cmd = c.update(_understeer(0.0, fz, delta=1e-4))  # reference ~0: |Δω_r| within the deadband
     assert abs(cmd.extra["yaw_rate_error"]) < 0.002
     assert not np.any(cmd.brake_force)
-    c.state[S_FRONT] = 1.0
+    assert not np.any(cmd.current)
     cmd = c.update(_understeer(0.005, fz, delta=0.02, yaw_rate=0.2))  # far more yaw than the reference
     assert cmd.extra["situation"] == float(Situation.OVERSTEER)
     assert cmd.brake_force[FR] > 0.0 and cmd.brake_force[FL] == cmd.brake_force[RL] == cmd.brake_force[RR] == 0.0
-    assert cmd.current[FL] == pytest.approx(1.0 - 2.0 / 0.55 * 0.005, rel=1e-12)  # released, not switched on
+    np.testing.assert_array_equal(cmd.current, [2.0, 2.0, 0.0, 0.0])
+    # the car back inside the deadband (no yaw, a tiny steer): the switch holds one dwell, then lets go
+    held = [c.update(_understeer(0.005 * k, fz, delta=1e-4)).current[FL] for k in range(2, 200)]
+    t_off = 0.005 * (2 + held.index(next(x for x in held if x < 2.0)))
+    assert t_off == pytest.approx(0.005 + 0.55, abs=0.006)
 
 
 def test_coordinated_front_current_integrates_the_share_error():
@@ -435,6 +439,23 @@ def test_coordinated_front_current_integrates_the_share_error():
     assert all(c.update(_understeer(k * 0.005, high)).current[FL] == 0.0 for k in range(40))
     # the rear is never stiffened
     assert not c.update(_understeer(1.0, low)).current[2:].any()
+
+
+def test_coordinated_front_current_is_not_raised_while_the_transfer_falls():
+    """Past the turn's peak a damper-stiffened strut takes a larger share of the falling transfer,
+    so the loop's sign reverses: with the share below its target and the transfer falling, the
+    front current holds; with the transfer rising again it climbs."""
+    c = CoordinatedController(_peak_info(), front_share=0.45)
+
+    def loads(d):  # χ = 0.4 at a transfer d_f + d_r = d
+        return [3000.0 - 0.4 * d, 3000.0 + 0.4 * d, 2400.0 - 0.6 * d, 2400.0 + 0.6 * d]
+
+    cur = [float(c.update(_understeer(k * 0.005, loads(2000.0 + 10.0 * k))).current[FL]) for k in range(40)]
+    assert cur[-1] > cur[-10] > 0.0  # rising transfer: the share error drives the current up
+    falling = [float(c.update(_understeer((40 + k) * 0.005, loads(2385.0 - 10.0 * k))).current[FL])
+               for k in range(1, 30)]
+    assert all(x == cur[-1] for x in falling)
+    assert float(c.update(_understeer(0.5, loads(2200.0))).current[FL]) > cur[-1]  # rising again
 
 
 def test_coordinated_uses_the_tire_friction_it_is_given():
