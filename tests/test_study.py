@@ -199,8 +199,8 @@ def integral_runs():
 def test_the_integral_moment_removes_the_standing_error_of_the_steady_turn(integral_runs):
     """A proportional surface holds a steady corrective moment only with a standing error; integral
     action removes it. Over 3-6 s (the quasi-steady turn) the mean yaw-rate error against the
-    controller's own reference is -0.0034 rad/s without the integral (the surface alone) and under a
-    third of that with it (measured +0.00003)."""
+    controller's own reference is -0.0041 rad/s without the integral (the surface alone) and under a
+    third of that with it (measured -0.0004)."""
     def mean_error(r):
         w = (r.t >= 3.0) & (r.t <= 6.0)
         return float(np.mean(r["yaw_rate"][w] - r["yaw_rate_ref"][w]))
