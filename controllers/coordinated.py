@@ -82,14 +82,14 @@ This controller designs both from the same physics, every control period:
      outside front tire, the one that brakes. A full switch faster than one roll period rings the
      body, and each rebound unloads the inside rear tire. With a faster integral (T_i = 1.1 s) the
      integral moment overshot at the friction limit, the switch fired and its release cost the
-     inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s no near-limit point of
-     the study enters oversteer, and on the steer-reversal scenario the switch lowers the oversteer
+     inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s the switch changes none
+     of the study's near-limit numbers, and on the steer-reversal scenario it lowers the oversteer
      measure from 0.060 to 0.058 rad/s (`chain-yield`).
    The rear is never stiffened: that moves load transfer to the rear, unloading the inside rear
    tire in understeer and adding oversteer in oversteer.
 
 Only the public protocol (`vsvd_mj.control`) is used: measured F_z and F_y per tire, yaw rate,
-δ and v_x. The friction coefficients μ_x(F_z), μ_y(F_z) of the ellipse are the tire's peak at
+lateral acceleration, δ and v_x. The friction coefficients μ_x(F_z), μ_y(F_z) of the ellipse are the tire's peak at
 each tire's measured load on this road, from the vehicle information (`VehicleInfo.peak_friction`:
 the scenario's tire file times its road μ), so another tire file or road is honoured.
 Signs ISO 8855; corners fl, fr, rl, rr.
