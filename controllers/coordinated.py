@@ -28,10 +28,17 @@ This controller designs both from the same physics, every control period:
    (README: how the study's goal count moves with T_i). Anti-windup: it integrates no further
    into a moment the brakes do not deliver (allocation limits), is clamped at the brakes'
    authority brake_max·(t_f + t_r)/2 and is released over one ``dwell`` on a straight (δ = 0).
-   The DYC's deadband does not gate M_PD here: with the integral holding the moment near zero
-   error, switching a rate-sensitive surface off and on at |Δω_r| = 0.002 rad/s made a limit
-   cycle (brake spikes of 400 N at about 2.5 Hz on the limit scenario); the deadband only keeps
-   Table 1 from declaring oversteer on a tiny error.
+   The reference is the DYC's bounded by μ·g/|v_x| (``bounded``, default on here; the paper's DYC
+   is unbounded): in a steady turn a_y = v·r ≤ μ·g, so a yaw rate above the bound is one the road
+   cannot give, and the brakes can only reach it by taking lateral force off the rear, i.e. by
+   spinning the car, while the integral winds up against it. At the paper's own point (0.1 rad
+   from 80 km/h) the unbounded controller ended at a sideslip of 0.74 rad against the uncontrolled
+   car's 0.41; from 100 km/h it turned the car round (3.1 rad). Bounded, 0.43 and 0.65 rad.
+   Among the study's near-limit points the bound acts only at the friction limit (100 km/h,
+   0.04 rad). The DYC's deadband does not gate M_PD here: with the integral holding the moment
+   near zero error, switching a rate-sensitive surface off and on at |Δω_r| = 0.002 rad/s made a
+   limit cycle (brake spikes of 400 N at about 2.5 Hz on the limit scenario); the deadband only
+   keeps Table 1 from declaring oversteer on a tiny error.
 2. **Brake allocation over the tires with longitudinal capacity.** The friction ellipse gives each
    tire's remaining braking capacity F_x,cap = μ_x·F_z·sqrt(1 − (F_y/(μ_y·F_z))²) from the measured
    F_z and F_y. The side follows the sign of ΔM_z: a moment towards the turn (understeer) is put
@@ -474,6 +481,8 @@ class CoordinatedController:
         # a gain set by the yaw dynamics, so that the brake limit stays an actuator limit, not a gain
         gain_error = float(dyc_options.get("gain_error", FuzzyDYCOptions.gain_error))
         dyc_options.setdefault("moment_scale", info.yaw_inertia / (gain_error * YAW_TIME_CONSTANT))
+        # the reference bounded by μ g / v (module docstring, step 1)
+        dyc_options.setdefault("bounded", True)
         self.dyc = FuzzyDYC(info, brake_max=o.brake_max, deadband=o.deadband, **dyc_options)
         share_gain = (o.current_on - o.current_off) / (SHARE_ERROR_SPAN * o.share_time)  # A/s per unit χ
         release = (o.current_on - o.current_off) / o.dwell if o.dwell > 0.0 else math.inf  # A/s

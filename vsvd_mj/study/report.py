@@ -49,6 +49,10 @@ def _median(values) -> float:
     return v[k] if len(v) % 2 else 0.5 * (v[k - 1] + v[k])
 
 
+def _n(k: int, noun: str) -> str:
+    return f"{k} {noun}" + ("" if k == 1 else "s")
+
+
 def _f(x, fmt="{:.3f}"):
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else fmt.format(x)
 
@@ -236,7 +240,7 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
             dfz = -_median([verdict(p, "coordinated")[1] for p in load_only])
             day = _median([ix[(*p, "coordinated")]["peak_ay"] - ix[(*p, "dyc")]["peak_ay"] for p in load_only])
             at_low = sum(p[2] == brakes[0] for p in load_only)
-            L.append(f"- **Load short, tracking to spare** at {len(load_only)} points ({by_model(load_only)}; "
+            L.append(f"- **Load short, tracking to spare** at {_n(len(load_only), 'point')} ({by_model(load_only)}; "
                      f"{at_low} at {brakes[0]:g} N): the coordinated car tracks better by a median of {de:.4f} rad/s "
                      f"and turns harder (peak a_y {day:+.2f} m/s² against dyc's, median), and the inside rear misses "
                      f"dyc's minimum by a median of {dfz:.0f} N. The front is asked to take the share of the transfer "
@@ -247,11 +251,11 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
             near_sat = [p for p in error_only if ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])]]
             de = _median([verdict(p, "coordinated")[0] for p in error_only])
             dfz = _median([verdict(p, "coordinated")[1] for p in error_only])
-            L.append(f"- **Error over, load to spare** at {len(error_only)} points ({by_model(error_only)}): by a "
-                     f"median of {de:.4f} rad/s, with {dfz:.0f} N of inside-rear load to spare. Where the strut holds "
-                     "a moved share at once, the share taken for the integral's lateral acceleration over-pays the "
-                     "load half, and what it costs the front axle (load sensitivity; the price per newton is in the "
-                     "family above) shows in tracking."
+            L.append(f"- **Error over, load to spare** at {_n(len(error_only), 'point')} "
+                     f"({by_model(error_only)}): by a median of {de:.4f} rad/s, with {dfz:.0f} N of inside-rear "
+                     "load to spare. Where the strut holds a moved share at once, the share taken for the "
+                     "integral's lateral acceleration over-pays the load half, and what it costs the front axle "
+                     "(load sensitivity; the price per newton is in the family above) shows in tracking."
                      + (f" {len(near_sat)} of them {'is' if len(near_sat) == 1 else 'are'} at the friction "
                         "limit (the uncontrolled car's peak a_y within "
                         "5 % of the highest at its speed and strut model in the grid): there a yaw moment hardly "
@@ -260,7 +264,7 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
                         if near_sat else ""))
         both = [p for p in miss if p not in load_only and p not in error_only]
         if both:
-            L.append(f"- **Both halves missed** at {len(both)} points ({by_model(both)}).")
+            L.append(f"- **Both halves missed** at {_n(len(both), 'point')} ({by_model(both)}).")
     # --- what the integral moment buys ---
     if near and (*near[0], NO_INTEGRAL) in ix:
         def summary(n):
