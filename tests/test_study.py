@@ -210,6 +210,32 @@ def test_the_integral_moment_removes_the_standing_error_of_the_steady_turn(integ
     assert abs(with_i) < abs(without) / 3.0
 
 
+def test_the_bounded_reference_keeps_the_coordinated_car_from_spinning_at_the_papers_point():
+    """The paper's 0.1 rad step from 100 km/h asks for a yaw rate no road gives (a_y = v·r > μ g).
+    Chasing it, the inside-rear brake takes lateral force off the rear and turns the car round
+    (unbounded reference: sideslip past 1.5 rad, measured 3.1); with the reference bounded by
+    μ g / v (the coordinated default) the car slides less than the uncontrolled one (0.65 against
+    0.79 rad) and tracks the desired vehicle better (RMS 0.53 against 0.67 rad/s)."""
+    import dataclasses
+
+    from vsvd_mj.study.grid import BASE_SCENARIO
+
+    sc = vsvd_mj.load_scenario(BASE_SCENARIO)
+    sc = dataclasses.replace(sc, speed=100.0 / 3.6, variants=(
+        sc.variant("desired"), sc.variant("uncontrolled"),
+        dataclasses.replace(sc.variant("dyc"), name="coordinated", controllers=("coordinated",), options={}),
+        dataclasses.replace(sc.variant("dyc"), name="unbounded", controllers=("coordinated",),
+                            options={"coordinated": {"bounded": False}})))
+    res = vsvd_mj.run(sc)
+
+    def beta(r):
+        return float(np.max(np.abs(np.arctan2(r["vy"], r["vx"]))))
+
+    assert beta(res["unbounded"]) > 1.5
+    assert beta(res["coordinated"]) < beta(res["uncontrolled"])
+    assert _rms_desired(res["coordinated"], res["desired"]) < _rms_desired(res["unbounded"], res["desired"])
+
+
 # ---- oversteer -----------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
