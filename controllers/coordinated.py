@@ -91,7 +91,7 @@ This controller designs both from the same physics, every control period:
      integral moment overshot at the friction limit, the switch fired and its release cost the
      inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s the switch changes none
      of the study's near-limit numbers, and on the steer-reversal scenario it lowers the oversteer
-     measure from 0.060 to 0.058 rad/s (`chain-yield`).
+     measure from 0.060 to 0.058 rad/s (`chain-yield`, unbounded reference; bounded, 0.045).
    The rear is never stiffened: that moves load transfer to the rear, unloading the inside rear
    tire in understeer and adding oversteer in oversteer.
 
