@@ -333,8 +333,8 @@ def standing_error(dyc: FuzzyDYC, moment: float) -> float:
 
 # packed state: the controller's own, then the fuzzy DYC's; parameters likewise (the DYC's last: their
 # length depends on its control surface)
-S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C, S_OS_ON, S_SINCE, S_TRANSFER = range(10)
-N_OWN_STATE = 10
+S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C, S_OS_ON, S_SINCE, S_TRANSFER, S_CAP = range(11)
+N_OWN_STATE = 14  # S_CAP: the four tires' braking capacities, N
 (P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_TRACK_F, P_TRACK_R,
  P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE, P_DWELL) = range(19)
 N_OWN_PARAMS = 19
@@ -356,14 +356,11 @@ def coordinated_core(meas, state, params, cmd):
         side = 1 if dmz * turn > 0.0 else 2
         if side == 2 and situation != 2:
             side = 0
-    cap = np.empty(4)
-    mux = np.empty(4)
-    muy = np.empty(4)
+    cap = state[S_CAP:S_CAP + 4]  # a view: nothing is allocated per step
     for k in range(4):
         fz = max(meas[M_FZ + k], 0.0)
-        mux[k] = params[P_MUX0] + params[P_MUX1] * fz
-        muy[k] = params[P_MUY0] + params[P_MUY1] * fz
-        cap[k] = _capacity(meas[M_FZ + k], meas[M_FY + k], mux[k], muy[k])
+        cap[k] = _capacity(meas[M_FZ + k], meas[M_FY + k], params[P_MUX0] + params[P_MUX1] * fz,
+                           params[P_MUY0] + params[P_MUY1] * fz)
     _allocate_into(cmd[C_BRAKE:C_BRAKE + 4], dmz, side, delta, cap, params[P_TRACK_F],
                    params[P_TRACK_R], params[P_BRAKE_MAX])
     cmd[C_SET_BRAKE] = 1.0
@@ -385,7 +382,10 @@ def coordinated_core(meas, state, params, cmd):
         rear = RL if delta > 0.0 else RR
         # the brake force this tire is asked for before its capacity limits it (a diagnostic)
         asked = min(abs(dmz) / (0.5 * params[P_TRACK_R]), params[P_BRAKE_MAX])
-        shortfall = rear_load_shortfall(asked, meas[M_FZ + rear], meas[M_FY + rear], mux[rear], muy[rear])
+        fz_rear = max(meas[M_FZ + rear], 0.0)
+        shortfall = rear_load_shortfall(asked, meas[M_FZ + rear], meas[M_FY + rear],
+                                        params[P_MUX0] + params[P_MUX1] * fz_rear,
+                                        params[P_MUY0] + params[P_MUY1] * fz_rear)
         chi, transfer = _front_share(delta, meas[M_FZ + FL], meas[M_FZ + FR], meas[M_FZ + RL], meas[M_FZ + RR])
     if transfer > params[P_MIN_TRANSFER]:
         target = params[P_SHARE]
