@@ -141,11 +141,8 @@ from vsvd_mj.errors import VsvdInputError, check_range
 
 from . import reject_unknown_options
 from .fuzzy_dyc import P_GAIN_E as DYC_GAIN_E
-from .fuzzy_dyc import P_NE as DYC_NE
-from .fuzzy_dyc import P_NR as DYC_NR
 from .fuzzy_dyc import P_SCALE as DYC_SCALE
-from .fuzzy_dyc import P_SURFACE as DYC_SURFACE
-from .fuzzy_dyc import S_ERROR, S_SITUATION, FuzzyDYC, FuzzyDYCOptions, dyc_core, lookup
+from .fuzzy_dyc import S_ERROR, S_SITUATION, FuzzyDYC, FuzzyDYCOptions, dyc_core, lookup, packed_surface
 from .situation import FL, FR, RL, RR, Situation
 
 YAW_TIME_CONSTANT = 0.1
@@ -302,10 +299,8 @@ def rear_load_shortfall(f_brake: float, fz: float, fy: float, mu_x: float, mu_y:
 def _standing_error(dyc_params, moment):
     # |Δω_r| (rad/s) at which the surface alone, at zero rate, gives |moment|: its error column inverted
     # piecewise linearly on the negative side (a negative error asks for a positive moment)
-    ne, nr = int(dyc_params[DYC_NE]), int(dyc_params[DYC_NR])
-    e_axis = dyc_params[DYC_SURFACE:DYC_SURFACE + ne]
-    r_axis = dyc_params[DYC_SURFACE + ne:DYC_SURFACE + ne + nr]
-    values = dyc_params[DYC_SURFACE + ne + nr:DYC_SURFACE + ne + nr + ne * nr]
+    e_axis, r_axis, values = packed_surface(dyc_params)
+    ne, nr = e_axis.shape[0], r_axis.shape[0]
     j = 0
     while j < nr - 1 and r_axis[j] < 0.0:
         j += 1

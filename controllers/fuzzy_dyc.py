@@ -636,6 +636,14 @@ P_SURFACE = N_REF_PARAMS + 11
 
 
 @njit(cache=True)
+def packed_surface(params):
+    """Views (error axis, rate axis, values row by row) of the surface in the packed parameters."""
+    ne, nr = int(params[P_NE]), int(params[P_NR])
+    return (params[P_SURFACE:P_SURFACE + ne], params[P_SURFACE + ne:P_SURFACE + ne + nr],
+            params[P_SURFACE + ne + nr:P_SURFACE + ne + nr + ne * nr])
+
+
+@njit(cache=True)
 def dyc_core(meas, state, params, cmd):
     """One control period of `FuzzyDYC` on packed vectors (pipeline in the module docstring)."""
     delta = meas[M_DELTA]
@@ -645,10 +653,7 @@ def dyc_core(meas, state, params, cmd):
         state[S_RATE] = filtered_derivative(e, state[S_E_PREV], state[S_RATE], params[P_DT], params[P_TAU])
     state[S_E_PREV] = e
     state[S_HAS_PREV] = 1.0
-    ne, nr = int(params[P_NE]), int(params[P_NR])
-    e_axis = params[P_SURFACE:P_SURFACE + ne]
-    r_axis = params[P_SURFACE + ne:P_SURFACE + ne + nr]
-    values = params[P_SURFACE + ne + nr:P_SURFACE + ne + nr + ne * nr]
+    e_axis, r_axis, values = packed_surface(params)
     dmz = params[P_SCALE] * lookup_scalar(e_axis, r_axis, values, params[P_GAIN_E] * e,
                                           params[P_GAIN_R] * state[S_RATE])
     situation = situation_code(delta, e, params[P_DEADBAND])

@@ -210,16 +210,20 @@ def build_controllers(scenario: Scenario, variant: Variant, info: VehicleInfo) -
     for name in variant.controllers:
         factory = registry.resolve(registry.CONTROLLERS, name, source=scenario.source,
                                    key=f"variants.{variant.name}.controllers")
-        opts = variant.options.get(name, {})
-        try:
-            out.append(factory(info, **opts))
-        except TypeError as e:
-            raise VsvdInputError(f"bad options for controller {name!r}: {e}", source=scenario.source,
-                                 key=f"variants.{variant.name}.options.{name}") from None
-        except VsvdInputError as e:
-            raise VsvdInputError(str(e), source=scenario.source,
-                                 key=f"variants.{variant.name}.options.{name}") from None
+        out.append(_construct(factory, "controller", name, scenario, variant, info))
     return out
+
+
+def _construct(factory, kind: str, name: str, scenario: Scenario, variant: Variant, info: VehicleInfo):
+    """``factory(info, **options)`` with the variant's options for ``name``; a bad option becomes one
+    VsvdInputError keyed ``variants.<variant>.options.<name>`` in the scenario's file."""
+    key = f"variants.{variant.name}.options.{name}"
+    try:
+        return factory(info, **variant.options.get(name, {}))
+    except TypeError as e:
+        raise VsvdInputError(f"bad options for {kind} {name!r}: {e}", source=scenario.source, key=key) from None
+    except VsvdInputError as e:
+        raise VsvdInputError(str(e), source=scenario.source, key=key) from None
 
 
 CHUNK_PERIODS = 100
@@ -578,14 +582,7 @@ def build_plant(scenario: Scenario, variant: Variant, info: VehicleInfo):
     """Construct a variant's non-MuJoCo plant (this validates its options: before any simulation)."""
     factory = registry.resolve(registry.PLANTS, variant.plant, source=scenario.source,
                                key=f"variants.{variant.name}.plant")
-    try:
-        return factory(info, **variant.options.get(variant.plant, {}))
-    except TypeError as e:
-        raise VsvdInputError(f"bad options for plant {variant.plant!r}: {e}", source=scenario.source,
-                             key=f"variants.{variant.name}.options.{variant.plant}") from None
-    except VsvdInputError as e:
-        raise VsvdInputError(str(e), source=scenario.source,
-                             key=f"variants.{variant.name}.options.{variant.plant}") from None
+    return _construct(factory, "plant", variant.plant, scenario, variant, info)
 
 
 def run_plant(scenario: Scenario, variant: Variant, info: VehicleInfo, plant=None) -> VariantResult:
