@@ -20,7 +20,7 @@ from . import interrupt
 from .errors import VsvdInputError, did_you_mean
 from .output import write_outputs
 from .scenario import STRUT_MODELS, Scenario, load_scenario
-from .sim import CarRun, VariantResult, build_controllers, build_plant, load_tire, run_plant, vehicle_info
+from .sim import CarRun, VariantResult, build_variants, load_tire, run_plant, vehicle_info
 from .tire import MagicFormula
 
 
@@ -101,8 +101,7 @@ def run(scenario: Scenario | str | Path, *, variants: list[str] | None = None,
             tire = load_tire(scenario) if tire is None else tire
             info = vehicle_info(scenario, tire)
             # every controller and plant built (their options validated) before anything runs
-            built = {v.name: build_controllers(scenario, v, info) if v.plant == "car" else
-                     build_plant(scenario, v, info) for v in scenario.variants}
+            built = build_variants(scenario, info)
         except interrupt.Interrupted as e:
             e.detail = e.detail or "while setting up, before any variant ran; nothing written"
             raise

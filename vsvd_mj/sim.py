@@ -214,6 +214,19 @@ def build_controllers(scenario: Scenario, variant: Variant, info: VehicleInfo) -
     return out
 
 
+def build_variants(scenario: Scenario, info: VehicleInfo) -> dict:
+    """Every variant's controllers (a car) or plant (otherwise), by variant name: the one place a
+    scenario's options are checked before any simulation (`build_controllers`, `build_plant`)."""
+    return {v.name: build_controllers(scenario, v, info) if v.plant == "car" else build_plant(scenario, v, info)
+            for v in scenario.variants}
+
+
+def validate_scenario(scenario: Scenario, tire=None) -> None:
+    """Refuse (`VsvdInputError`, one line) a scenario whose controller or plant options are bad, before
+    anything runs; ``tire``: the scenario's tire already read (default: read its file)."""
+    build_variants(scenario, vehicle_info(scenario, load_tire(scenario) if tire is None else tire))
+
+
 def _construct(factory, kind: str, name: str, scenario: Scenario, variant: Variant, info: VehicleInfo):
     """``factory(info, **options)`` with the variant's options for ``name``; a bad option becomes one
     VsvdInputError keyed ``variants.<variant>.options.<name>`` in the scenario's file."""

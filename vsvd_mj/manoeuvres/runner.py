@@ -41,13 +41,10 @@ def module(sc: Scenario):
 
 
 def validate(sc: Scenario) -> None:
-    """Build every variant's controllers once (their options checked) before any simulation."""
-    from ..sim import build_controllers, load_tire, vehicle_info
+    """Build every variant's controllers and plants once (their options checked) before any simulation."""
+    from ..sim import validate_scenario
 
-    info = vehicle_info(sc, load_tire(sc))
-    for v in sc.variants:
-        if v.plant == "car":
-            build_controllers(sc, v, info)
+    validate_scenario(sc)
 
 
 def _clean(v):

@@ -21,16 +21,12 @@ from .metrics import COLUMNS, variant_metrics
 
 
 def validate(scenarios: list[Scenario]) -> None:
-    """Build every variant's controllers (which checks their options) before anything runs."""
-    from ..sim import build_controllers, load_tire, vehicle_info
+    """Build every variant's controllers and plants (which checks their options) before anything runs."""
+    from ..sim import load_tire, validate_scenario
 
     tires: dict = {}
     for sc in scenarios:
-        tire = tires.get(sc.tire_file) or tires.setdefault(sc.tire_file, load_tire(sc))
-        info = vehicle_info(sc, tire)
-        for v in sc.variants:
-            if v.plant == "car":
-                build_controllers(sc, v, info)
+        validate_scenario(sc, tires.get(sc.tire_file) or tires.setdefault(sc.tire_file, load_tire(sc)))
 
 
 def case_of(scenario: Scenario) -> dict:

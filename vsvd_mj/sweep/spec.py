@@ -359,7 +359,7 @@ def load_sweep(path: str | Path, *, check_controllers: bool = True) -> SweepSpec
             key = _sha(digest, _canonical(case_doc), repr(sc.vehicle), tire_digests[sc.tire_file])
             cases.append(Case(number=n, values=values, scenario=sc, key=key))
     if check_controllers and any(k.startswith("variants.") and ".options." in k for k in (*grid, *dims)):
-        _build_controllers(cases, src)
+        _validate_cases(cases, src)
     return SweepSpec(path=path, base=base_path, keys=(*grid, *dims), cases=tuple(cases), digest=digest,
                      workers=workers, scheduler=scheduler, retries=retries,
                      log_keys=tuple(k for k, d in dims.items() if isinstance(d, _Range) and d.log), notes=tuple(notes))
@@ -372,9 +372,9 @@ def _file_digest(path: Path) -> str:
         return "missing"  # the run refuses it with its own message, naming the scenario key
 
 
-def _build_controllers(cases: list[Case], src: str) -> None:
-    """Build every case's controllers here (so swept controller options are checked before any task)."""
-    from ..sim import build_controllers, load_tire, vehicle_info
+def _validate_cases(cases: list[Case], src: str) -> None:
+    """Build every case's controllers and plants here (so swept options are checked before any task)."""
+    from ..sim import load_tire, validate_scenario
 
     tires, seen = {}, set()
     for c in cases:
@@ -386,11 +386,8 @@ def _build_controllers(cases: list[Case], src: str) -> None:
         path = Path(sc.tire_file).resolve()
         if path not in tires:
             tires[path] = load_tire(sc)
-        info = vehicle_info(sc, tires[path])
         try:
-            for v in sc.variants:
-                if v.plant == "car":
-                    build_controllers(sc, v, info)
+            validate_scenario(sc, tires[path])
         except VsvdInputError as e:
             raise VsvdInputError(f"{e} (sweep case {c.number}: {c.values})", source=src) from None
 
