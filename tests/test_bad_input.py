@@ -192,6 +192,7 @@ def test_cli_refuses_bad_input_with_one_line_and_exit_2(name, cli_outcomes):
     assert "Traceback" not in r.stderr and "Traceback" not in r.stdout
     lines = [s for s in r.stderr.splitlines() if s.strip()]
     assert len(lines) == 1, r.stderr
+    assert r.stdout == "", r.stdout  # nothing said to have begun: options are checked before the run says so
     (line,) = lines
     assert line.startswith(f"vsvd-mj: error: {case.names}: "), line
     for text in case.expect:

@@ -47,10 +47,11 @@ def cmd_run(args) -> int:
     out = ensure_out_dir(args.out)
     viewers = _check_viewers(args, scenario)  # bad --rrd / --viewer refused here, before any simulation
     video = _check_video(args, scenario)
-    _started(f"{scenario.name}: running {len(scenario.variants)} variant(s), {scenario.duration:g} s each -> {out}/")
+    begun = _announce(f"{scenario.name}: running {len(scenario.variants)} variant(s), {scenario.duration:g} s each "
+                      f"-> {out}/")
     t0 = time.perf_counter()
     try:
-        res = api.run(scenario, progress=_progress)
+        res = api.run(scenario, progress=begun)
     except Interrupted as e:
         _keep_partial(e, lambda partial: partial.write(out), out)
         raise
@@ -85,6 +86,20 @@ def _progress(variant: str) -> None:
     print(f"  {variant} ...", flush=True)
 
 
+def _announce(line: str):
+    """A progress callback that says ``line`` (`_started`) at the first variant's start, i.e. once every
+    controller and plant is built: a bad option is then the command's only output."""
+    said = []
+
+    def progress(variant: str) -> None:
+        if not said:
+            _started(line)
+            said.append(True)
+        _progress(variant)
+
+    return progress
+
+
 def _keep_partial(e: Interrupted, write, out, marker: str = "summary.json") -> None:
     """Write an interrupted run's partial result (if it has one) and say where, on the exception."""
     if e.partial is None:
@@ -100,9 +115,9 @@ def cmd_paper(args) -> int:
     sc = paper.paper_scenario(args.strut, args.scenario)  # bad input refused before any simulation
     viewers = _check_viewers(args, sc)
     video = _check_video(args, sc)
-    _started(f"paper step steer: running -> {args.out}/")
+    begun = _announce(f"paper step steer: running -> {args.out}/")
     try:
-        t = paper.main(args.out, strut_model=args.strut, scenario=args.scenario, progress=_progress)
+        t = paper.main(args.out, strut_model=args.strut, scenario=args.scenario, progress=begun)
     except Interrupted as e:
         _keep_partial(e, lambda partial: None, args.out)  # paper.main wrote it
         raise
