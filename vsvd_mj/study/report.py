@@ -234,6 +234,11 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
         def by_model(ps):
             return ", ".join(f"{sum(p[0] == m for p in ps)} on `{m}`" for m in models if any(p[0] == m for p in ps))
 
+        def _at_limit(ps):
+            n = sum(ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])] for p in ps)
+            return (f" {n} of them {'is' if n == 1 else 'are'} at the friction limit (the uncontrolled car's peak "
+                    "a_y within 5 % of the highest at its speed and strut model in the grid)." if n else "")
+
         L += ["", "## Why the default misses where it does", ""]
         if load_only:
             de = -_median([verdict(p, "coordinated")[0] for p in load_only])
@@ -242,11 +247,15 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
             at_low = sum(p[2] == brakes[0] for p in load_only)
             L.append(f"- **Load short, tracking to spare** at {_n(len(load_only), 'point')} ({by_model(load_only)}; "
                      f"{at_low} at {brakes[0]:g} N): the coordinated car tracks better by a median of {de:.4f} rad/s "
-                     f"and turns harder (peak a_y {day:+.2f} m/s² against dyc's, median), and the inside rear misses "
+                     f"{'and turns harder' if day > 0 else 'without turning harder'} (peak a_y {day:+.2f} m/s² against "
+                     "dyc's, median), and the inside rear misses "
                      f"dyc's minimum by a median of {dfz:.0f} N. The front is asked to take the share of the transfer "
-                     "that extra lateral acceleration brings, and a strut that lets a moved share creep back (the "
-                     "viscous `chain`, τ = c/k2) does not hold it; at the lower brake limit dyc's gain "
-                     "(brake_max·track/2) is the lowest, so it turns gentlest and keeps the most inside-rear load.")
+                     "that extra lateral acceleration brings"
+                     + (", and a strut that lets a moved share creep back (the viscous `chain`, τ = c/k2) holds "
+                        "it only while its damper is stiff" if any(p[0] == "chain" for p in load_only) else "")
+                     + ("; at the lower brake limit dyc's gain (brake_max·track/2) is the lowest, so it turns "
+                        "gentlest and keeps the most inside-rear load" if at_low else "")
+                     + "." + _at_limit(load_only))
         if error_only:
             near_sat = [p for p in error_only if ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])]]
             de = _median([verdict(p, "coordinated")[0] for p in error_only])
