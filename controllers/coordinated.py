@@ -74,24 +74,37 @@ This controller designs both from the same physics, every control period:
      current moves depends on the strut: `equivalent` moves it at once and holds it,
      `chain-yield` holds it below the damper's yield force, the viscous `chain` only delays it (it
      creeps back with τ = c/k2), so on `chain` the integrator ends up adding front damping, which
-     acts in the roll transient. The integrator closes a share error of 0.1 over the whole current
-     range in ``share_time`` (half a roll period, so it acts within the roll transient) and is
-     released over one ``dwell`` when the car no longer needs an inward moment (a full release
-     faster than one roll period rings the body in roll, and each rebound unloads the inside rear
-     tire). While the transfer falls (the turn past its peak, the car slowing) the current is not
-     raised: a strut stiffened by its damper takes a larger share of a *change* in transfer, so
-     stiffening then takes the falling transfer off the front first and χ drops further. The
-     loop's sign reverses, and on `chain-yield` it had wound the current up to 2 A by 6 s on the
-     limit scenario; the inside rear's minimum is behind by then anyway.
+     acts in the roll transient. The integrator works on ln(I + I_0), not on the current I: how
+     much share a current moves falls roughly as 1/I, and the current a strut needs spans two
+     decades. Measured about the study's near-limit points, the share moved per ampere is 0.9 on
+     `equivalent` at 0.01 A (k'(c) is steepest at zero current, where c(I) rises fastest), 0.2 on
+     `chain-yield` at 0.05 A (the yield force) and 0.01 on `chain` at 0.3 A; per e-fold of the
+     current, I·dχ/dI, it is 0.009, 0.010 and 0.003 (`SHARE_SENSITIVITY`). A loop linear in I with
+     one gain was 90 times faster on `equivalent` than on `chain`: near 10 Hz on the one, where the
+     wheel-hop content of the measured loads (about 14 Hz) enters it, and too slow on the other to
+     reach its target before the inside rear's minimum. In ln(I + I_0) the spread is three-fold.
+     The gain 1/(SHARE_SENSITIVITY·``share_time``) closes the loop in ``share_time`` = 1/(2π·1.82
+     Hz), i.e. at the body's roll frequency, on the strut that responds least (`chain`), so it acts
+     within the roll transient there, and at about 6 Hz, below wheel hop, on the other two. I_0
+     (0.0026 A for the default damper) is the current that adds a tenth of the zero-current
+     damping (`CURRENT_RESOLUTION`): the loop's resolution at the bottom of the range. The current is
+     released over one ``dwell`` (all of ln(I + I_0)'s range) when the car no longer needs an
+     inward moment (a full release faster than one roll period rings the body in roll, and each
+     rebound unloads the inside rear tire). While the transfer falls (the turn past its peak, the
+     car slowing) the current is not raised: a strut stiffened by its damper takes a larger share
+     of a *change* in transfer, so stiffening then takes the falling transfer off the front first
+     and χ drops further. The loop's sign reverses, and on `chain-yield` it had wound the
+     current up to 2 A by 6 s on the limit scenario; the inside rear's minimum is behind by then anyway.
    - *Oversteer* (Table 1, with the moment out of the turn): the front is stiffened fully
      (current_on), the switch held at least one ``dwell`` either way. Moving load transfer to the
      front lowers the front axle's capacity against the rear's (less oversteer) and loads the
      outside front tire, the one that brakes. A full switch faster than one roll period rings the
      body, and each rebound unloads the inside rear tire. With a faster integral (T_i = 1.1 s) the
      integral moment overshot at the friction limit, the switch fired and its release cost the
-     inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s the switch changes none
-     of the study's near-limit numbers, and on the steer-reversal scenario it lowers the oversteer
-     measure from 0.060 to 0.058 rad/s (`chain-yield`, unbounded reference; bounded, 0.045).
+     inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s the switch changed none
+     of the study's near-limit numbers (with the share loop linear in the current), and on the
+     steer-reversal scenario it lowered the oversteer measure from 0.060 to 0.058 rad/s
+     (`chain-yield`, unbounded reference; bounded, with the present loop, the measure is 0.035).
    The rear is never stiffened: that moves load transfer to the rear, unloading the inside rear
    tire in understeer and adding oversteer in oversteer.
 
@@ -149,9 +162,14 @@ YAW_TIME_CONSTANT = 0.1
 """s: the time constant of the car's yaw mode at 80 km/h (poles about −8 and −10 /s, see `fuzzy_dyc`),
 in which a saturated output should take out the largest error the fuzzy controller resolves."""
 
-SHARE_ERROR_SPAN = 0.1
-"""The front-share error (a tenth of the lateral load transfer) that drives the front current over
-its whole range in ``share_time`` (the integrator's gain is current_on/(SHARE_ERROR_SPAN·share_time))."""
+SHARE_SENSITIVITY = 0.003
+"""I·dχ/dI: the front share moved per e-fold of the front current on the least responsive strut
+(`chain`, about 0.3 A near the study's near-limit points; `equivalent` and `chain-yield` move about
+0.01), measured. With ``share_time`` it sets the share loop's gain (module docstring, step 3)."""
+
+CURRENT_RESOLUTION = 0.1
+"""The share loop integrates ln(I + I_0), I_0 the current that adds this fraction of the
+zero-current damping a0 (0.0026 A for the default damper, about CURRENT_RESOLUTION·a0/a1 of Eq. 15)."""
 
 _TIME_EPS = 1e-9
 """s: absorbs the rounding of control instants in the dwell test."""
@@ -177,9 +195,10 @@ class CoordinatedOptions:
     percent above the equal split ½ that maximises the axles' total lateral capacity; the target
     adds the share of the transfer the integral moment brings (module docstring, step 3). 0: the
     front is never stiffened."""
-    share_time: float = 0.275
-    """Time, s, in which a share error of SHARE_ERROR_SPAN drives the front current over its whole
-    range: half a roll period (1.82 Hz), so the feedback acts within the roll transient."""
+    share_time: float = 0.087
+    """Time constant of the share loop on the least responsive strut, s (its gain is
+    1/(SHARE_SENSITIVITY·share_time) in ln(I + I_0) per unit share error): 1/(2π·1.82 Hz), the body's
+    roll frequency, so the feedback acts within the roll transient (module docstring, step 3)."""
     dwell: float = 0.55
     """Minimum time the oversteer switch is held, and the time the understeer current (and, on a
     straight, the integral moment) takes to be released from its full range, s: one period of the
@@ -331,8 +350,14 @@ def standing_error(dyc: FuzzyDYC, moment: float) -> float:
 S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C, S_OS_ON, S_SINCE, S_TRANSFER, S_CAP = range(11)
 N_OWN_STATE = 14  # S_CAP: the four tires' braking capacities, N
 (P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_TRACK_F, P_TRACK_R,
- P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE, P_DWELL) = range(19)
-N_OWN_PARAMS = 19
+ P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE, P_DWELL, P_I0) = range(20)
+N_OWN_PARAMS = 20
+
+
+@njit(cache=True)
+def _move_current(current, step, i0, lo, hi):
+    # the current moved by ``step`` in ln(I + I_0) (module docstring, step 3), within [lo, hi] A
+    return min(max(math.exp(math.log(current + i0) + step) - i0, lo), hi)
 
 
 @njit(cache=True)
@@ -393,10 +418,11 @@ def coordinated_core(meas, state, params, cmd):
         # while the transfer falls the current is not raised: a stiffer strut takes a larger share of
         # a change in transfer, so it would take the falling transfer off the front (module docstring)
         if transfer >= state[S_TRANSFER] or target < chi:
-            state[S_FRONT] = min(max(state[S_FRONT] + params[P_SHARE_GAIN] * (target - chi) * params[P_DT],
-                                     params[P_OFF]), params[P_ON])
+            state[S_FRONT] = _move_current(state[S_FRONT], params[P_SHARE_GAIN] * (target - chi) * params[P_DT],
+                                           params[P_I0], params[P_OFF], params[P_ON])
     else:  # released over one dwell, so that the body does not ring in roll
-        state[S_FRONT] = max(state[S_FRONT] - params[P_RELEASE] * params[P_DT], params[P_OFF])
+        state[S_FRONT] = _move_current(state[S_FRONT], -params[P_RELEASE] * params[P_DT], params[P_I0],
+                                       params[P_OFF], params[P_ON])
     # oversteer (Table 1, and the moment out of the turn): the front fully stiff, the switch held at
     # least one dwell either way
     want_os = 1.0 if (situation == 2 and side == 2) else 0.0
@@ -442,7 +468,7 @@ class CoordinatedController:
     front dampers by the measured load-transfer split.
 
     ``CoordinatedController(info, *, brake_max=1000, current_on=2, current_off=0, front_share=0.505,
-    share_time=0.275, dwell=0.55, deadband=0.002, integral_time=2.0, **dyc_options)``: the remaining
+    share_time=0.087, dwell=0.55, deadband=0.002, integral_time=2.0, **dyc_options)``: the remaining
     options go to the fuzzy DYC whose surface gives M_PD (gains, rule base; see `FuzzyDYC`). ``info``
     must carry the tire's peak friction (`VehicleInfo.peak_friction`). Returns Command(brake_force,
     current, yaw_rate_ref, dmz = M_PD + M_I) with the extra diagnostics ``situation`` (Table 1),
@@ -479,8 +505,11 @@ class CoordinatedController:
         # the reference bounded by μ g / v (module docstring, step 1)
         dyc_options.setdefault("bounded", True)
         self.dyc = FuzzyDYC(info, brake_max=o.brake_max, deadband=o.deadband, **dyc_options)
-        share_gain = (o.current_on - o.current_off) / (SHARE_ERROR_SPAN * o.share_time)  # A/s per unit χ
-        release = (o.current_on - o.current_off) / o.dwell if o.dwell > 0.0 else math.inf  # A/s
+        c0 = info.damping_range[0]
+        i0 = float(info.current_for_damping((1.0 + CURRENT_RESOLUTION) * c0))  # A
+        share_gain = 1.0 / (SHARE_SENSITIVITY * o.share_time)  # ln(I + I_0) per s per unit χ error
+        span = math.log((o.current_on + i0) / (o.current_off + i0))  # the current's range in ln(I + I_0)
+        release = span / o.dwell if o.dwell > 0.0 else math.inf  # per s
         (mux0, mux1), (muy0, muy1) = info.peak_mu_x, info.peak_mu_y
         self.kp = surface_gain(self.dyc)
         ki = self.kp / o.integral_time  # 0 for integral_time = inf
@@ -488,7 +517,7 @@ class CoordinatedController:
         mi_release = mi_max / o.dwell if o.dwell > 0.0 else math.inf  # N m/s
         own = [o.brake_max, o.current_on, o.current_off, o.front_share, share_gain, release,
                CORNERING_TRANSFER * float(np.mean(info.static_fz)), info.track_front, info.track_rear,
-               mux0, mux1, muy0, muy1, float(info.dt_control), self.kp, ki, mi_max, mi_release, o.dwell]
+               mux0, mux1, muy0, muy1, float(info.dt_control), self.kp, ki, mi_max, mi_release, o.dwell, i0]
         self.params = np.concatenate([np.asarray(own, float), self.dyc.params])
         self.params.setflags(write=False)
         # one state vector: the DYC's is its tail, so both views move together

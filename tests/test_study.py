@@ -450,15 +450,20 @@ def test_an_outward_moment_brakes_only_a_car_that_truly_oversteers():
 
 
 def test_coordinated_front_current_integrates_the_share_error():
-    """Held understeer, left turn: with the front carrying less than the target share the front current
-    rises at current_on/(0.1·share_time) per unit share error, up to current_on; with more, it stays soft."""
+    """Held understeer, left turn: with the front carrying less than the target share, ln(I + I_0) of the
+    front current rises at 1/(SHARE_SENSITIVITY·share_time) per unit share error, I_0 the current that
+    adds a tenth of the zero-current damping, up to current_on; with more, it stays soft."""
+    from controllers.coordinated import SHARE_SENSITIVITY
+
     info = _peak_info()
     c = CoordinatedController(info, front_share=0.55, share_time=0.5)
     low = [1500.0, 4500.0, 500.0, 4500.0]  # d_f = 1500, d_r = 2000: χ = 0.4286
-    cur = [float(c.update(_understeer(k * 0.005, low)).current[FL]) for k in range(120)]
-    rate = 2.0 / (0.1 * 0.5) * (0.55 - 1500.0 / 3500.0)  # A/s
-    # once the reference has built up past the deadband (the first sample or so), it ramps at that rate
-    np.testing.assert_allclose(np.diff(cur[5:15]), rate * 0.005, rtol=1e-9)
+    cur = np.array([float(c.update(_understeer(k * 0.005, low)).current[FL]) for k in range(120)])
+    i0 = float(info.current_for_damping(1.1 * info.damping_range[0]))
+    assert float(info.damping_for_current(i0)) == pytest.approx(1.1 * info.damping_range[0], rel=1e-9)
+    rate = (0.55 - 1500.0 / 3500.0) / (SHARE_SENSITIVITY * 0.5)  # per s, in ln(I + I_0)
+    # once the reference has built up past the deadband (the first sample or so), it grows at that rate
+    np.testing.assert_allclose(np.diff(np.log(cur[5:15] + i0)), rate * 0.005, rtol=1e-9)
     assert cur[-1] == 2.0  # reached, and held at, current_on
     c.reset()
     high = [500.0, 5500.0, 1500.0, 3500.0]  # χ = 0.714 > 0.55
@@ -471,7 +476,7 @@ def test_coordinated_front_current_is_not_raised_while_the_transfer_falls():
     """Past the turn's peak a damper-stiffened strut takes a larger share of the falling transfer,
     so the loop's sign reverses: with the share below its target and the transfer falling, the
     front current holds; with the transfer rising again it climbs."""
-    c = CoordinatedController(_peak_info(), front_share=0.45)
+    c = CoordinatedController(_peak_info(), front_share=0.45, share_time=5.0)  # slow: no saturation in 0.2 s
 
     def loads(d):  # χ = 0.4 at a transfer d_f + d_r = d
         return [3000.0 - 0.4 * d, 3000.0 + 0.4 * d, 2400.0 - 0.6 * d, 2400.0 + 0.6 * d]
