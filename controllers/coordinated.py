@@ -99,12 +99,16 @@ This controller designs both from the same physics, every control period:
      (current_on), the switch held at least one ``dwell`` either way. Moving load transfer to the
      front lowers the front axle's capacity against the rear's (less oversteer) and loads the
      outside front tire, the one that brakes. A full switch faster than one roll period rings the
-     body, and each rebound unloads the inside rear tire. With a faster integral (T_i = 1.1 s) the
-     integral moment overshot at the friction limit, the switch fired and its release cost the
-     inside rear 110 N (100 km/h, 0.04 rad on `equivalent`); at T_i = 2 s the switch changed none
-     of the study's near-limit numbers (with the share loop linear in the current), and on the
-     steer-reversal scenario it lowered the oversteer measure from 0.060 to 0.058 rad/s
-     (`chain-yield`, unbounded reference; bounded, with the present loop, the measure is 0.035).
+     body, and each rebound unloads the inside rear tire, so the switch is held, and whoever lowers
+     the applied front current (the switch's release, the share loop) lowers it no faster than
+     the release ramp (all of ln(I + I_0)'s range in one ``dwell``). A switch released at once
+     cost the inside rear 17 N at the friction limit (`chain-yield`, 100 km/h, 0.04 rad: χ fell
+     from 0.517 to 0.502 in 50 ms and the rebound left 249 N, against dyc's 261 N minimum); with
+     the ramp the study's goal count went from 46 to 47 of 48. With a faster integral (T_i = 1.1
+     s) the integral moment overshot at the friction limit, the switch fired and its release cost
+     the inside rear 110 N (100 km/h, 0.04 rad on `equivalent`). On the steer-reversal scenario
+     the bounded controller's oversteer measure is 0.043 rad/s on `chain-yield` (uncontrolled
+     0.055; unbounded 0.057).
    The rear is never stiffened: that moves load transfer to the rear, unloading the inside rear
    tire in understeer and adding oversteer in oversteer.
 
@@ -348,7 +352,9 @@ def standing_error(dyc: FuzzyDYC, moment: float) -> float:
 # packed state: the controller's own, then the fuzzy DYC's; parameters likewise (the DYC's last: their
 # length depends on its control surface)
 S_FRONT, S_MI, S_CHI, S_TARGET, S_SHORTFALL, S_SITUATION_C, S_ERROR_C, S_OS_ON, S_SINCE, S_TRANSFER, S_CAP = range(11)
-N_OWN_STATE = 14  # S_CAP: the four tires' braking capacities, N
+# S_CAP..S_CAP + 3: the four tires' braking capacities, N; S_APPLIED: the front current applied last period, A
+S_APPLIED = 14
+N_OWN_STATE = 15
 (P_BRAKE_MAX, P_ON, P_OFF, P_SHARE, P_SHARE_GAIN, P_RELEASE, P_MIN_TRANSFER, P_TRACK_F, P_TRACK_R,
  P_MUX0, P_MUX1, P_MUY0, P_MUY1, P_DT, P_KP, P_KI, P_MI_MAX, P_MI_RELEASE, P_DWELL, P_I0) = range(20)
 N_OWN_PARAMS = 20
@@ -431,6 +437,11 @@ def coordinated_core(meas, state, params, cmd):
         state[S_OS_ON] = want_os
         state[S_SINCE] = t
     front = params[P_ON] if state[S_OS_ON] != 0.0 else state[S_FRONT]
+    # whoever lowers it (the oversteer switch's release, the share loop), the applied current falls no
+    # faster than the release ramp: a faster fall rings the body in roll (module docstring, step 3)
+    front = max(front, _move_current(state[S_APPLIED], -params[P_RELEASE] * params[P_DT], params[P_I0],
+                                     params[P_OFF], params[P_ON]))
+    state[S_APPLIED] = front
     cmd[C_SET_CURRENT] = 1.0
     cmd[C_CURRENT] = front
     cmd[C_CURRENT + 1] = front
@@ -543,6 +554,7 @@ class CoordinatedController:
         self.dyc.reset()
         self.state[:N_OWN_STATE] = 0.0
         self.state[S_FRONT] = self.options.current_off
+        self.state[S_APPLIED] = self.options.current_off
         self.state[S_CHI] = math.nan
         self.state[S_TARGET] = math.nan
         self.state[S_SINCE] = -math.inf

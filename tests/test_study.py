@@ -430,7 +430,8 @@ def test_an_outward_moment_brakes_only_a_car_that_truly_oversteers():
     """An outward ΔM_z (here a held integral moment) inside the deadband brakes nothing: the integral
     overshot, it is let go. Past the deadband with the car yawing more than its reference (Table 1
     oversteer) it brakes the outside front, and the front dampers switch to current_on (the rear
-    stays soft), held for at least one dwell after the oversteer ends."""
+    stays soft), held for at least one dwell after the oversteer ends, then released along the ramp:
+    ln(I + I_0) falls at its whole range per dwell, so the current is off one dwell later."""
     info = _peak_info()
     fz = [3000.0, 3000.0, 2400.0, 2400.0]
     c = CoordinatedController(info)
@@ -444,9 +445,16 @@ def test_an_outward_moment_brakes_only_a_car_that_truly_oversteers():
     assert cmd.brake_force[FR] > 0.0 and cmd.brake_force[FL] == cmd.brake_force[RL] == cmd.brake_force[RR] == 0.0
     np.testing.assert_array_equal(cmd.current, [2.0, 2.0, 0.0, 0.0])
     # the car back inside the deadband (no yaw, a tiny steer): the switch holds one dwell, then lets go
-    held = [c.update(_understeer(0.005 * k, fz, delta=1e-4)).current[FL] for k in range(2, 200)]
-    t_off = 0.005 * (2 + held.index(next(x for x in held if x < 2.0)))
+    held = [c.update(_understeer(0.005 * k, fz, delta=1e-4)).current[FL] for k in range(2, 400)]
+    first = held.index(next(x for x in held if x < 2.0))
+    t_off = 0.005 * (2 + first)
     assert t_off == pytest.approx(0.005 + 0.55, abs=0.006)
+    i0 = float(info.current_for_damping(1.1 * info.damping_range[0]))
+    ramp = np.log(np.array(held[first - 1:]) + i0)
+    steps = np.diff(ramp)[: int(0.55 / 0.005) - 1]
+    np.testing.assert_allclose(steps, -math.log(2.0 / i0 + 1.0) / 0.55 * 0.005, rtol=1e-9)
+    end = 0.005 * (2 + held.index(0.0))
+    assert end == pytest.approx(t_off + 0.55, abs=0.011)
 
 
 def test_coordinated_front_current_integrates_the_share_error():
