@@ -236,6 +236,26 @@ def test_the_bounded_reference_keeps_the_coordinated_car_from_spinning_at_the_pa
     assert _rms_desired(res["coordinated"], res["desired"]) < _rms_desired(res["unbounded"], res["desired"])
 
 
+def test_coordinated_meets_the_goal_where_the_viscous_strut_lets_the_share_creep_back():
+    """The study's near-limit point that the share loop linear in the current missed by most (`chain`,
+    80 km/h, 0.04 rad, 1000 N: 15 N short of dyc's inside-rear minimum): on `chain` a moved share
+    creeps back, and the current that holds it (about 0.3 A and up) is thirty times what `equivalent`
+    needs, which the loop in ln(I + I_0) reaches within the turn. Goal: RMS error against the desired
+    vehicle no larger than the better of dyc and dyc_onoff, inside-rear minimum no lower than dyc's
+    (measured 0.0242 against 0.0290 rad/s, 678 against 674 N)."""
+    from vsvd_mj.scenario import parse_scenario, read_toml
+    from vsvd_mj.study.grid import BASE_SCENARIO, case_document
+
+    doc = case_document(read_toml(BASE_SCENARIO), {"amplitude": 0.04, "speed_kph": 80.0, "strut_model": "chain"},
+                        (1000.0,))
+    doc["variants"] = {k: doc["variants"][k] for k in ("desired", "dyc@1000", "dyc_onoff@1000", "coordinated@1000")}
+    res = vsvd_mj.run(parse_scenario(doc, source=str(BASE_SCENARIO), base=BASE_SCENARIO.parent))
+    d = res["desired"]
+    best = min(_rms_desired(res["dyc@1000"], d), _rms_desired(res["dyc_onoff@1000"], d))
+    assert _rms_desired(res["coordinated@1000"], d) <= best
+    assert np.min(res["coordinated@1000"]["fz_rl"]) >= np.min(res["dyc@1000"]["fz_rl"])
+
+
 # ---- oversteer -----------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
