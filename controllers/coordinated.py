@@ -439,8 +439,9 @@ def coordinated_core(meas, state, params, cmd):
     front = params[P_ON] if state[S_OS_ON] != 0.0 else state[S_FRONT]
     # whoever lowers it (the oversteer switch's release, the share loop), the applied current falls no
     # faster than the release ramp: a faster fall rings the body in roll (module docstring, step 3)
-    front = max(front, _move_current(state[S_APPLIED], -params[P_RELEASE] * params[P_DT], params[P_I0],
-                                     params[P_OFF], params[P_ON]))
+    if front < state[S_APPLIED]:
+        front = max(front, _move_current(state[S_APPLIED], -params[P_RELEASE] * params[P_DT], params[P_I0],
+                                         params[P_OFF], params[P_ON]))
     state[S_APPLIED] = front
     cmd[C_SET_CURRENT] = 1.0
     cmd[C_CURRENT] = front

@@ -234,10 +234,15 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
         def by_model(ps):
             return ", ".join(f"{sum(p[0] == m for p in ps)} on `{m}`" for m in models if any(p[0] == m for p in ps))
 
+        def at_limit(p):  # the uncontrolled car's peak a_y within 5 % of the grid's highest at its speed and strut
+            return ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])]
+
+        limit_words = ("at the friction limit (the uncontrolled car's peak a_y within 5 % of the highest at its "
+                       "speed and strut model in the grid)")
+
         def _at_limit(ps):
-            n = sum(ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])] for p in ps)
-            return (f" {n} of them {'is' if n == 1 else 'are'} at the friction limit (the uncontrolled car's peak "
-                    "a_y within 5 % of the highest at its speed and strut model in the grid)." if n else "")
+            n = sum(at_limit(p) for p in ps)
+            return f" {n} of them {'is' if n == 1 else 'are'} {limit_words}." if n else ""
 
         L += ["", "## Why the default misses where it does", ""]
         if load_only:
@@ -257,7 +262,7 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
                         "gentlest and keeps the most inside-rear load" if at_low else "")
                      + "." + _at_limit(load_only))
         if error_only:
-            near_sat = [p for p in error_only if ix[(*p, "uncontrolled")]["peak_ay"] >= 0.95 * top[(p[0], p[1])]]
+            near_sat = [p for p in error_only if at_limit(p)]
             de = _median([verdict(p, "coordinated")[0] for p in error_only])
             dfz = _median([verdict(p, "coordinated")[1] for p in error_only])
             L.append(f"- **Error over, load to spare** at {_n(len(error_only), 'point')} "
@@ -265,9 +270,8 @@ def study_md(rows: list[dict], *, grid: StudyGrid, limit_amplitude: float | None
                      "load to spare. Where the strut holds a moved share at once, the share taken for the "
                      "integral's lateral acceleration over-pays the load half, and what it costs the front axle "
                      "(load sensitivity; the price per newton is in the family above) shows in tracking."
-                     + (f" {len(near_sat)} of them {'is' if len(near_sat) == 1 else 'are'} at the friction "
-                        "limit (the uncontrolled car's peak a_y within "
-                        "5 % of the highest at its speed and strut model in the grid): there a yaw moment hardly "
+                     + (f" {len(near_sat)} of them {'is' if len(near_sat) == 1 else 'are'} {limit_words}: "
+                        "there a yaw moment hardly "
                         "raises the lateral acceleration, the integral moment's braking costs speed, and the error "
                         "against the desired vehicle, which keeps the scenario's speed, is mostly speed."
                         if near_sat else ""))
